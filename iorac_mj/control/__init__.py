@@ -1,0 +1,1 @@
+"""Controllers (iorac_mj.sim.Controller protocol)."""

@@ -1,0 +1,351 @@
+"""Model-side dynamics terms of a kinematic chain, assembled from MuJoCo kinematics.
+
+A controller's model often cannot be a MuJoCo body model: IO-RAC's estimated inertias
+can be indefinite (arm4d.md §5.1) and change every tick with the adaptive parameters.
+:class:`ChainDynamics` therefore takes the *kinematics* from MuJoCo (``mj_kinematics``,
+``mj_comPos``, ``mj_jac``, ``mj_comVel`` + ``mj_jacDot``) on its own ``MjData`` and
+assembles the terms from a list of rigid inertias (:class:`BodyTerm`) and point weights
+(:class:`PointLoad`) that can be edited between evaluations:
+
+* ``M  = Σ m Jvᵀ Jv + Jωᵀ (R I Rᵀ) Jω``                       (Jv at the term's mass point)
+* ``C`` in two factorisations of the same velocity-product force ``C q̇``:
+    - ``"consistent"``: ``Σ m Jvᵀ J̇v + Jωᵀ Iʷ J̇ω + Jωᵀ [ω]× Iʷ Jω``  (Ṁ − 2C skew-symmetric)
+    - ``"original"``:   ``Σ m Jvᵀ J̇v + Jωᵀ Iʷ J̇ω − Jωᵀ [Iʷ ω]× Jω``  (the IO-RAC code's)
+* ``Q_g = Σ Jv(p)ᵀ (0, 0, −m g)`` over the point loads (right-hand side, = −g(q)).
+
+Frames and units: world frame (z up), SI units; Jacobians are 3×nv (linear, angular) in
+world axes; inertia tensors are given in the carrying body's frame axes about the term's
+mass point. ``J̇`` is exact (``mj_jacDot``) or, as in the original IO-RAC code, a forward
+difference ``(J(q + h q̇) − J(q)) / h`` with ``h = fd_step`` (only q is advanced).
+
+Weights on one body are summed into a total mass and first moment, so gravity needs only
+that body's origin Jacobian: for a point ``p`` of body b, ``Jv(p) = Jv(o_b) − [p − o_b]× Jω_b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import mujoco
+import numpy as np
+
+
+@dataclass
+class BodyTerm:
+    """A rigid inertia carried by a body frame.
+
+    Attributes:
+        body_id: MuJoCo body whose frame carries it.
+        mass: [kg], located at ``offset``.
+        inertia: (3, 3) [kg·m²] about ``offset`` in the body-frame axes (may be indefinite).
+        offset: (3,) point of the body frame [m] where the mass sits.
+        name: label for diagnostics.
+    """
+
+    body_id: int
+    mass: float
+    inertia: np.ndarray
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    name: str = ""
+
+
+@dataclass
+class PointLoad:
+    """A weight ``(0, 0, −mass·g)`` (world frame) applied at a point of a body.
+
+    ``mass`` may be negative (the IO-RAC tetrahedron decomposition allows it).
+    """
+
+    body_id: int
+    offset: np.ndarray
+    mass: float
+    name: str = ""
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[v]×`` with ``[v]× a = v × a``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class ChainDynamics:
+    """Rigid-body terms of a chain from MuJoCo kinematics (see the module docstring).
+
+    Args:
+        model: a MuJoCo model used for kinematics only (its own masses are ignored).
+        terms: rigid inertias; edit them with :meth:`set_term`.
+        loads: point weights; edit their masses with :meth:`set_load_mass`.
+        gravity: magnitude g [m/s²] along −z_world.
+        damping: (nv,) viscous joint damping [N·m·s/rad] for :meth:`damping_force`.
+        jdot: ``"exact"`` (mj_jacDot) or ``"forward"`` (forward difference along q̇).
+        fd_step: forward-difference step h [s].
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        terms: Sequence[BodyTerm],
+        loads: Sequence[PointLoad] = (),
+        *,
+        gravity: float = 9.81,
+        damping: np.ndarray | None = None,
+        jdot: str = "exact",
+        fd_step: float = 0.002,
+    ):
+        if jdot not in ("exact", "forward"):
+            raise ValueError(f"jdot must be 'exact' or 'forward', got {jdot!r}")
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.nv = model.nv
+        self.gravity = float(gravity)
+        self.damping = np.zeros(self.nv) if damping is None else np.asarray(damping, float).copy()
+        self.jdot_mode = jdot
+        self.fd_step = float(fd_step)
+        self._data_fd = mujoco.MjData(model) if jdot == "forward" else None
+
+        self.terms = [
+            BodyTerm(t.body_id, float(t.mass), np.array(t.inertia, float), np.array(t.offset, float), t.name)
+            for t in terms
+        ]
+        self.loads = [PointLoad(p.body_id, np.array(p.offset, float), float(p.mass), p.name) for p in loads]
+
+        # Jacobian points: one per distinct (body, offset); body origins for load bodies.
+        self._points: list[tuple[int, np.ndarray]] = []
+        self._point_index: dict[tuple, int] = {}
+        self._term_point = np.array([self._add_point(t.body_id, t.offset) for t in self.terms], dtype=int)
+        self._load_bodies = sorted({p.body_id for p in self.loads})
+        self._load_body_point = {b: self._add_point(b, np.zeros(3)) for b in self._load_bodies}
+        self._load_body_of = np.array([self._load_bodies.index(p.body_id) for p in self.loads], dtype=int)
+        self._load_offsets = np.array([p.offset for p in self.loads]).reshape(-1, 3)
+
+        n_points = len(self._points)
+        self.jacp = np.zeros((n_points, 3, self.nv))
+        self.jacr = np.zeros((n_points, 3, self.nv))
+        self.jacp_dot = np.zeros((n_points, 3, self.nv))
+        self.jacr_dot = np.zeros((n_points, 3, self.nv))
+        self._fd_jacp = np.zeros((n_points, 3, self.nv))
+        self._fd_jacr = np.zeros((n_points, 3, self.nv))
+        self._point_world = np.zeros((n_points, 3))
+        self._rebuild_term_arrays()
+        self.q = np.zeros(model.nq)
+        self.qd = np.zeros(self.nv)
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _add_point(self, body_id: int, offset: np.ndarray) -> int:
+        key = (int(body_id),) + tuple(np.round(np.asarray(offset, float), 15))
+        if key not in self._point_index:
+            self._point_index[key] = len(self._points)
+            self._points.append((int(body_id), np.asarray(offset, float).copy()))
+        return self._point_index[key]
+
+    def _rebuild_term_arrays(self) -> None:
+        self._term_mass = np.array([t.mass for t in self.terms])
+        self._term_inertia = np.array([t.inertia for t in self.terms]).reshape(-1, 3, 3)
+        self._term_body = np.array([t.body_id for t in self.terms], dtype=int)
+        self._load_mass = np.array([p.mass for p in self.loads])
+
+    def set_term(self, index: int, mass: float | None = None, inertia: np.ndarray | None = None) -> None:
+        """Change the mass [kg] and/or inertia (3×3, body axes) of term ``index``."""
+        if mass is not None:
+            self.terms[index].mass = float(mass)
+            self._term_mass[index] = float(mass)
+        if inertia is not None:
+            self.terms[index].inertia = np.array(inertia, float)
+            self._term_inertia[index] = inertia
+
+    def set_load_mass(self, index: int | Sequence[int], mass: float | np.ndarray) -> None:
+        """Change the mass [kg] of one or several point loads."""
+        self._load_mass[index] = mass
+        for i in np.atleast_1d(index):
+            self.loads[int(i)].mass = float(self._load_mass[int(i)])
+
+    def term_index(self, name: str) -> int:
+        for i, t in enumerate(self.terms):
+            if t.name == name:
+                return i
+        raise KeyError(name)
+
+    # ---------------------------------------------------------------------- evaluation
+    def _jacobians(self, data: mujoco.MjData, jacp: np.ndarray, jacr: np.ndarray) -> None:
+        m = self.model
+        for i, (body, offset) in enumerate(self._points):
+            point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
+            self._point_world[i] = point
+            mujoco.mj_jac(m, data, jacp[i], jacr[i], point, body)
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Evaluate the kinematics, all Jacobians and their time derivatives at (q, q̇)."""
+        m, d = self.model, self.data
+        self.q = np.asarray(q, float)
+        self.qd = np.asarray(qd, float)
+        d.qpos[:] = self.q
+        d.qvel[:] = self.qd
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        self._jacobians(d, self.jacp, self.jacr)
+        self.rotation = d.xmat.reshape(-1, 3, 3)
+        if self.jdot_mode == "exact":
+            mujoco.mj_comVel(m, d)
+            for i, (body, _) in enumerate(self._points):
+                mujoco.mj_jacDot(m, d, self.jacp_dot[i], self.jacr_dot[i], self._point_world[i], body)
+        else:
+            fd = self._data_fd
+            fd.qpos[:] = self.q
+            mujoco.mj_integratePos(m, fd.qpos, self.qd, self.fd_step)
+            mujoco.mj_kinematics(m, fd)
+            mujoco.mj_comPos(m, fd)
+            world = self._point_world.copy()
+            self._jacobians(fd, self._fd_jacp, self._fd_jacr)
+            self._point_world[:] = world
+            np.subtract(self._fd_jacp, self.jacp, out=self.jacp_dot)
+            np.subtract(self._fd_jacr, self.jacr, out=self.jacr_dot)
+            self.jacp_dot /= self.fd_step
+            self.jacr_dot /= self.fd_step
+        # Term-level arrays used by every term below.
+        idx = self._term_point
+        self._Jv = self.jacp[idx]
+        self._Jw = self.jacr[idx]
+        self._Jv_dot = self.jacp_dot[idx]
+        self._Jw_dot = self.jacr_dot[idx]
+        R = self.rotation[self._term_body]
+        self._I_world = R @ self._term_inertia @ R.transpose(0, 2, 1)
+        self._omega = self._Jw @ self.qd
+
+    # --------------------------------------------------------------------------- terms
+    def mass_matrix(self) -> np.ndarray:
+        """M(q) (nv×nv) [kg·m² for hinges] of the terms."""
+        m = self._term_mass
+        lin = np.einsum("t,tin,tim->nm", m, self._Jv, self._Jv)
+        rot = np.einsum("tin,tij,tjm->nm", self._Jw, self._I_world, self._Jw)
+        return lin + rot
+
+    def coriolis_matrix(self, factorization: str = "consistent") -> np.ndarray:
+        """C(q, q̇) (nv×nv) with ``C q̇`` the velocity-product force (left-hand side).
+
+        ``factorization``: ``"consistent"`` (Ṁ − 2C skew) or ``"original"`` (IO-RAC code).
+        """
+        m = self._term_mass
+        C = np.einsum("t,tin,tim->nm", m, self._Jv, self._Jv_dot)
+        C += np.einsum("tin,tij,tjm->nm", self._Jw, self._I_world, self._Jw_dot)
+        if factorization == "consistent":
+            # Jωᵀ [ω]× Iʷ Jω
+            IJ = self._I_world @ self._Jw  # (t,3,n)
+            cross = np.cross(self._omega[:, :, None], IJ, axis=1)
+            C += np.einsum("tin,tim->nm", self._Jw, cross)
+        elif factorization == "original":
+            # −Jωᵀ [Iʷ ω]× Jω
+            h = np.einsum("tij,tj->ti", self._I_world, self._omega)
+            cross = np.cross(h[:, :, None], self._Jw, axis=1)
+            C -= np.einsum("tin,tim->nm", self._Jw, cross)
+        else:
+            raise ValueError(f"factorization must be 'consistent' or 'original', got {factorization!r}")
+        return C
+
+    def velocity_force(self) -> np.ndarray:
+        """Velocity-product generalized force on the right-hand side, ``−C(q, q̇) q̇``."""
+        return -self.coriolis_matrix("consistent") @ self.qd
+
+    def load_z_jacobians(self) -> np.ndarray:
+        """(n_loads, nv): the z row of the linear Jacobian of every load point."""
+        if not self.loads:
+            return np.zeros((0, self.nv))
+        bodies = np.array(self._load_bodies)[self._load_body_of]
+        pts = np.array([self._load_body_point[b] for b in bodies])
+        R = self.rotation[bodies]
+        d = np.einsum("lij,lj->li", R, self._load_offsets)  # world offsets from the body origin
+        Jv_z = self.jacp[pts, 2, :]
+        Jw = self.jacr[pts]
+        # z row of −[d]× Jω : −(d_x Jω_y − d_y Jω_x)
+        return Jv_z - (d[:, 0:1] * Jw[:, 1, :] - d[:, 1:2] * Jw[:, 0, :])
+
+    def gravity_force(self) -> np.ndarray:
+        """Generalized force of all point weights [N·m] (right-hand side, = −g(q))."""
+        if not self.loads:
+            return np.zeros(self.nv)
+        return -self.gravity * (self._load_mass @ self.load_z_jacobians())
+
+    def damping_force(self) -> np.ndarray:
+        """Viscous joint damping force ``−c q̇`` (right-hand side)."""
+        return -self.damping * self.qd
+
+    # ---------------------------------------------------------------- point accessors
+    def point_jacobian(self, body_id: int, offset: Iterable[float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """``([Jv; Jω], [J̇v; J̇ω])`` (6×nv each) of a registered point (a term's mass
+        point or a load body's origin), world frame."""
+        key = (int(body_id),) + tuple(np.round(np.asarray(offset, float), 15))
+        i = self._point_index[key]
+        return (
+            np.vstack([self.jacp[i], self.jacr[i]]),
+            np.vstack([self.jacp_dot[i], self.jacr_dot[i]]),
+        )
+
+    def term_jacobians(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Jv, Jω, J̇v, J̇ω) of term ``index``."""
+        i = self._term_point[index]
+        return self.jacp[i], self.jacr[i], self.jacp_dot[i], self.jacr_dot[i]
+
+
+# ------------------------------------------------------------------------ regressors
+def inertial_regressor(
+    jac_lin: np.ndarray,
+    jac_ang: np.ndarray,
+    jac_lin_dot: np.ndarray,
+    jac_ang_dot: np.ndarray,
+    rotation: np.ndarray,
+    qd: np.ndarray,
+    zeta: np.ndarray,
+    zeta_dot: np.ndarray,
+    inertia_basis: Sequence[np.ndarray],
+) -> np.ndarray:
+    """Regressor of ``M ζ̇ + C ζ`` (consistent factorisation) of one rigid body with respect
+    to its mass (at the Jacobian point) and the coefficients of ``inertia_basis``.
+
+    For a body with mass m at the point and inertia ``Σ_j θ_j E_j`` (body axes),
+    ``M ζ̇ + C ζ = Yᵀ [m, θ_1, ...]`` with rows
+
+    * ``Y_m   = Jvᵀ (Jv ζ̇ + J̇v ζ)``
+    * ``Y_E   = Jωᵀ Eʷ (Jω ζ̇ + J̇ω ζ) + Jωᵀ [ω]× Eʷ Jω ζ``,  ``Eʷ = R E Rᵀ``, ``ω = Jω q̇``.
+
+    Jacobians may be of any coordinates (full joint space or reduced), with ``q̇``, ``ζ``,
+    ``ζ̇`` in the same coordinates. Returns ``(1 + len(inertia_basis), n)``.
+    """
+    rows = np.empty((1 + len(inertia_basis), jac_lin.shape[1]))
+    rows[0] = jac_lin.T @ (jac_lin @ zeta_dot + jac_lin_dot @ zeta)
+    omega = jac_ang @ qd
+    a = jac_ang @ zeta_dot + jac_ang_dot @ zeta
+    b = jac_ang @ zeta
+    for j, E in enumerate(inertia_basis):
+        Ew = rotation @ E @ rotation.T
+        rows[1 + j] = jac_ang.T @ (Ew @ a + np.cross(omega, Ew @ b))
+    return rows
+
+
+#: basis of a diagonal inertia tensor (Ixx, Iyy, Izz)
+DIAGONAL_INERTIA_BASIS = tuple(np.diag(np.eye(3)[i]) for i in range(3))
+
+
+def _sym(i: int, j: int) -> np.ndarray:
+    E = np.zeros((3, 3))
+    E[i, j] = E[j, i] = 1.0
+    return E
+
+
+#: basis of a full symmetric tensor in the order (Ixx, Ixy, Ixz, Iyy, Iyz, Izz)
+FULL_INERTIA_BASIS = (_sym(0, 0), _sym(0, 1), _sym(0, 2), _sym(1, 1), _sym(1, 2), _sym(2, 2))
+
+
+def tetrahedron_regressor(inertial_rows: np.ndarray, vertex_z_jacobians: np.ndarray, gravity: float) -> np.ndarray:
+    """Regressor of an uncertain body whose weight is carried by four vertex masses.
+
+    The control law contains ``−Q_U = Σ_i p_i g Jv_z(v_i)`` (the loads' generalized force
+    moved to the left-hand side), so the raw load rows are ``g Jv_z(v_i)``; with
+    ``p_4 = m − p_1 − p_2 − p_3`` the parameters become ``(m, inertia..., p_1, p_2, p_3)``:
+
+    ``rows = (Y_m + Y_p4, Y_inertia..., Y_p1 − Y_p4, Y_p2 − Y_p4, Y_p3 − Y_p4)``.
+    """
+    load_rows = gravity * vertex_z_jacobians  # (4, n)
+    out = np.empty((inertial_rows.shape[0] + 3, inertial_rows.shape[1]))
+    out[0] = inertial_rows[0] + load_rows[3]
+    out[1 : inertial_rows.shape[0]] = inertial_rows[1:]
+    out[inertial_rows.shape[0] :] = load_rows[:3] - load_rows[3]
+    return out

@@ -1,0 +1,1 @@
+"""Robot models: parameter sets, MjSpec loading and plant wrappers."""

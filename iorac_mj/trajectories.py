@@ -1,0 +1,202 @@
+"""Reference trajectories and disturbances: harmonic signals with random amplitudes, and
+a CSV format for user-supplied references.
+
+The IO-RAC study's recipe ("genFreq", arm4d.md §7, tawe.md §12.1): every channel is
+
+    y(t) = Σ_i a_s,i sin(2π f_i t) + a_c,i cos(2π f_i t),   a ~ A·(U(0,1) − 0.5)
+
+drawn channel by channel, the N sine amplitudes first, then the N cosine amplitudes. The
+first and second derivatives are analytic. Every draw goes through the numpy Generator
+passed in (the original used an unseeded global stream).
+
+CSV layout (one row per plant step, header required)::
+
+    t, r_1..r_n, rd_1..rd_n, rdd_1..rdd_n[, w_1..w_m]
+
+``w_j`` is the disturbance applied at input j [N·m], as applied (scaling included).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from iorac_mj.errors import UserError
+from iorac_mj.sim import Reference
+
+
+@dataclass(frozen=True)
+class HarmonicSignal:
+    """Sums of sines and cosines, one row of amplitudes per channel.
+
+    Attributes:
+        frequencies: (F,) [Hz].
+        sin_amplitudes, cos_amplitudes: (n, F).
+    """
+
+    frequencies: np.ndarray
+    sin_amplitudes: np.ndarray
+    cos_amplitudes: np.ndarray
+
+    @property
+    def dim(self) -> int:
+        return self.sin_amplitudes.shape[0]
+
+    def evaluate(self, t: np.ndarray | float, derivative: int = 0) -> np.ndarray:
+        """Value (derivative 0), rate (1) or acceleration (2) at times ``t`` -> (len(t), n)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        w = 2.0 * math.pi * np.asarray(self.frequencies, float)
+        phase = np.outer(t, w)
+        s, c = np.sin(phase), np.cos(phase)
+        a, b = self.sin_amplitudes, self.cos_amplitudes
+        if derivative == 0:
+            return s @ a.T + c @ b.T
+        if derivative == 1:
+            return (c * w) @ a.T - (s * w) @ b.T
+        if derivative == 2:
+            w2 = w * w
+            return -(s * w2) @ a.T - (c * w2) @ b.T
+        raise ValueError("derivative must be 0, 1 or 2")
+
+
+def random_harmonic(
+    rng: np.random.Generator, dim: int, amplitude: float, frequencies: Sequence[float]
+) -> HarmonicSignal:
+    """The study's genFreq: for each channel in order, N sine then N cosine amplitudes
+    ``amplitude·(U − 0.5)``, U ~ U(0, 1) from ``rng``."""
+    f = np.asarray(frequencies, float)
+    if dim < 1 or f.ndim != 1 or f.size == 0:
+        raise ValueError("random_harmonic needs dim >= 1 and at least one frequency")
+    draws = amplitude * (rng.uniform(size=(dim, 2 * f.size)) - 0.5)
+    return HarmonicSignal(f, draws[:, : f.size].copy(), draws[:, f.size :].copy())
+
+
+def harmonic_reference(
+    signal: HarmonicSignal,
+    t: np.ndarray,
+    scale: Sequence[float] | np.ndarray | None = None,
+    offset: Sequence[float] | np.ndarray | None = None,
+    disturbance: np.ndarray | None = None,
+) -> Reference:
+    """``r = diag(scale) y + offset`` with ``ṙ, r̈`` scaled likewise, sampled at ``t``."""
+    n = signal.dim
+    scale = np.ones(n) if scale is None else np.asarray(scale, float)
+    offset = np.zeros(n) if offset is None else np.asarray(offset, float)
+    r = signal.evaluate(t, 0) * scale + offset
+    rd = signal.evaluate(t, 1) * scale
+    rdd = signal.evaluate(t, 2) * scale
+    return Reference(np.asarray(t, float), r, rd, rdd, disturbance)
+
+
+def sample_times(n_samples: int, timestep: float) -> np.ndarray:
+    """t_k = k h, k = 0..n_samples−1."""
+    return np.arange(n_samples) * timestep
+
+
+# ------------------------------------------------------------------------------ CSV
+def write_reference_csv(path: str | os.PathLike, reference: Reference) -> Path:
+    """Write ``reference`` in the CSV layout above (atomically)."""
+    path = Path(path)
+    n = reference.dim
+    header = ["t"] + [f"r_{j + 1}" for j in range(n)] + [f"rd_{j + 1}" for j in range(n)]
+    header += [f"rdd_{j + 1}" for j in range(n)]
+    cols = [reference.t[:, None], reference.r, reference.rd, reference.rdd]
+    if reference.disturbance is not None:
+        m = reference.disturbance.shape[1]
+        header += [f"w_{j + 1}" for j in range(m)]
+        cols.append(reference.disturbance)
+    table = np.hstack(cols)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            fh.write(",".join(header) + "\n")
+            np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def read_reference_csv(
+    path: str | os.PathLike,
+    *,
+    dim: int,
+    timestep: float,
+    n_samples: int,
+    n_inputs: int | None = None,
+) -> Reference:
+    """Read a reference CSV for a run of ``n_samples`` samples at ``timestep``.
+
+    Raises:
+        UserError: one line naming the file and the row or column at fault.
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise UserError(f"{where}: reference CSV not found")
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise UserError(f"{where}: file is empty (a header row is required)") from None
+            rows = list(reader)
+    except UnicodeDecodeError:
+        raise UserError(f"{where}: not a text CSV file") from None
+    if not header or header[0] != "t":
+        raise UserError(f"{where}: header must start with column 't', got {header[:1]}")
+    needed = ["t"] + [f"{p}_{j + 1}" for p in ("r", "rd", "rdd") for j in range(dim)]
+    for name in needed:
+        if name not in header:
+            raise UserError(f"{where}: missing column '{name}'")
+    w_cols = [h for h in header if h.startswith("w_")]
+    if w_cols:
+        m = n_inputs if n_inputs is not None else len(w_cols)
+        for j in range(m):
+            if f"w_{j + 1}" not in header:
+                raise UserError(f"{where}: missing column 'w_{j + 1}' (w columns must cover all {m} inputs)")
+    if len(rows) < n_samples:
+        raise UserError(
+            f"{where}: has {len(rows)} data rows, the run needs {n_samples} (duration / timestep + 1)"
+        )
+    index = {h: i for i, h in enumerate(header)}
+    data = np.empty((n_samples, len(header)))
+    for k in range(n_samples):
+        row = rows[k]
+        if len(row) != len(header):
+            raise UserError(f"{where}: row {k + 2} has {len(row)} fields, the header has {len(header)}")
+        for i, cell in enumerate(row):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise UserError(f"{where}: row {k + 2}, column '{header[i]}': not a number ({cell!r})") from None
+            if not math.isfinite(value):
+                raise UserError(f"{where}: row {k + 2}, column '{header[i]}': value is {cell.strip()}")
+            data[k, i] = value
+    t = data[:, index["t"]]
+    expected = np.arange(n_samples) * timestep
+    bad = np.flatnonzero(np.abs(t - (t[0] + expected)) > 1e-6 * timestep + 1e-9)
+    if bad.size:
+        k = int(bad[0])
+        step = t[k] - t[k - 1] if k else t[0]
+        raise UserError(
+            f"{where}: row {k + 2}, column 't': time step {step:g} s differs from the plant step {timestep:g} s"
+        )
+    if abs(t[0]) > 1e-9:
+        raise UserError(f"{where}: row 2, column 't': the first sample must be at t = 0, got {t[0]:g}")
+
+    def cols(prefix: str, m: int) -> np.ndarray:
+        return data[:, [index[f"{prefix}_{j + 1}"] for j in range(m)]]
+
+    disturbance = None
+    if w_cols:
+        disturbance = cols("w", n_inputs if n_inputs is not None else len(w_cols))
+    return Reference(expected, cols("r", dim), cols("rd", dim), cols("rdd", dim), disturbance)
