@@ -1,0 +1,366 @@
+"""Barrett WAM 7-DOF joint-space control study: decentralized PID, PD/PID + inverse-dynamics
+feedforward and computed torque (with and without the joint-1 EKF), noise-free and with
+the study's joint-1 measurement noise, on a perturbed ("test") model.
+
+Pipeline: an end-effector path (a circle in a vertical plane in front of the robot, fixed
+tool orientation, started and ended at rest) -> IK (Levenberg-Marquardt) at knots ->
+cubic spline joint trajectory (q, qd, qdd consistent by construction) -> the runner
+(iorac_mj.sim.simulate) with each controller -> JAE per joint and TAE.
+
+Timing: plant step 0.5 ms (2 kHz); controllers tick every 5 plant steps (400 Hz); the EKF
+runs on every plant step (5x the controller, as in the study).
+
+Usage: python -m experiments.wam_joint_control [--duration 10] [--controllers ...]
+       [--noise-std 0.0226] [--out DIR] [--no-mcap] [--video] [--no-progress]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from iorac_mj import kinematics as kin_mod
+from iorac_mj.cli import (OutputDir, common_parser, default_out_dir, print_summary, run_main,
+                          save_figure_atomic, write_json_atomic, write_npz_atomic)
+from iorac_mj.control._common import PIDGains
+from iorac_mj.control.computed_torque import STUDY_KD, STUDY_KP, ComputedTorque
+from iorac_mj.control.feedforward import FeedforwardPID
+from iorac_mj.control.pid import DecentralizedPID
+from iorac_mj.control.tuning import (format_table, joint_linear_models, loop_metrics,
+                                     pole_placement_pid, write_table_csv)
+from iorac_mj.errors import ConfigError, UserError
+from iorac_mj.estimation.joint_ekf import STUDY_Q, STUDY_R, Joint1EKF, JointEKFController
+from iorac_mj.robots import wam
+from iorac_mj.sim import ArrayRecorder, Reference, simulate
+
+NAME = "wam_joint_control"
+CONTROLLERS = ("decentralized", "feedforward", "computed_torque", "computed_torque_no_ekf")
+SETTINGS = ("clean", "noisy")
+#: the study's TAE [rad] (computed torque in noise was not reported: it failed)
+STUDY_TAE = {
+    "decentralized/clean": 0.0853, "decentralized/noisy": 0.0937,
+    "feedforward/clean": 0.0028, "feedforward/noisy": 0.0136,
+    "computed_torque/clean": 0.0492, "computed_torque/noisy": None,
+}
+
+
+@dataclass
+class StudyConfig:
+    """Every option that changes the numbers (written into metrics.json)."""
+
+    duration: float = 10.0  # [s] one lap of the path
+    timestep: float = 0.0005  # plant step [s]
+    control_every: int = 5  # controller period = 5 plant steps (400 Hz); EKF every step
+    # path: circle of `path_radius` in the world x-z plane through the tool pose at `path_centre_q`
+    path_centre_q: tuple[float, ...] = (0.0, 0.6, 0.0, 1.7, 0.0, 0.8, 0.0)
+    path_radius: float = 0.15  # [m]
+    knot_spacing: float = 0.05  # [s] between IK samples
+    ik_method: str = "lm"
+    # tuning (nominal model)
+    tuning_samples: int = 500
+    tuning_seed: int = 0
+    pid_omega: tuple[float, ...] = (12.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)  # [rad/s] triple pole
+    pid_n_ratio: float = 10.0  # N = n_ratio * omega
+    ff_omega: tuple[float, ...] = (12.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)
+    ct_gains: str = "project"  # "project" (below) or "study" (Kp, Kd of the study)
+    ct_omega: tuple[float, ...] = (20.0,) * 7  # project CT: critically damped pair + integral
+    # plant / noise
+    test_seed: int = wam.TEST_SEED
+    test_fraction: float = wam.TEST_FRACTION
+    noise_std: float = 0.0226  # [rad] joint-1 measurement noise (noisy setting)
+    velocity_cutoff: float = 60.0  # [rad/s] bandwidth of the joint-1 differentiator
+    ekf_process_cov: tuple[float, float] = (0.0, 1e-4)
+    ekf_measurement_var: float = STUDY_R
+    seed: int = 0  # noise Generator seed
+
+    def validate(self) -> None:
+        if self.control_every < 1:
+            raise ConfigError(f"control_every must be >= 1, got {self.control_every}")
+        if not (np.isfinite(self.noise_std) and self.noise_std > 0):
+            raise ConfigError(f"--noise-std must be a positive number of radians, got {self.noise_std!r}")
+        if self.noise_std > 0.5:
+            raise ConfigError(f"--noise-std = {self.noise_std:g} rad is not a plausible encoder noise (> 0.5 rad)")
+        if self.ct_gains not in ("project", "study"):
+            raise ConfigError(f"ct_gains must be 'project' or 'study', got {self.ct_gains!r}")
+        if not (np.isfinite(self.path_radius) and self.path_radius > 0):
+            raise ConfigError(f"path_radius must be > 0 m, got {self.path_radius!r}")
+
+
+# ---------------------------------------------------------------------------------------
+# Path, IK and reference
+# ---------------------------------------------------------------------------------------
+def circle_path(centre_pose: np.ndarray, radius: float, t_knots: np.ndarray, duration: float) -> list[np.ndarray]:
+    """Tool poses on a circle in the world x-z plane that starts (and ends) at the tool pose
+    ``centre_pose`` shifted... the circle passes through ``centre_pose``: its top point; the
+    phase follows a quintic time scaling so the path starts and ends at rest."""
+    tau = np.clip(t_knots / duration, 0.0, 1.0)
+    phase = 2 * np.pi * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    poses = []
+    for p in phase:
+        g = centre_pose.copy()
+        g[:3, 3] = centre_pose[:3, 3] + radius * np.array([np.sin(p), 0.0, np.cos(p) - 1.0])
+        poses.append(g)
+    return poses
+
+
+@dataclass
+class StudyReference:
+    reference: Reference
+    trajectory: kin_mod.JointTrajectory
+    t_knots: np.ndarray
+    target_poses: list
+    q_knots: np.ndarray
+
+
+def build_reference(cfg: StudyConfig) -> StudyReference:
+    """End-effector path -> IK -> spline joint reference at the plant rate, limits checked."""
+    model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)
+    kin = kin_mod.SiteKinematics(model, wam.TOOL_SITE)
+    q_start = np.asarray(cfg.path_centre_q, float)
+    start_pose = kin.pose(q_start)
+    n_knots = max(int(round(cfg.duration / cfg.knot_spacing)), 4) + 1
+    t_knots = np.linspace(0.0, cfg.duration, n_knots)
+    poses = circle_path(start_pose, cfg.path_radius, t_knots, cfg.duration)
+    n = int(round(cfg.duration / cfg.timestep)) + 1
+    t = np.arange(n) * cfg.timestep
+    traj, q_knots = kin_mod.path_to_joint_trajectory(kin, t_knots, poses, q_start, t, method=cfg.ik_method)
+    traj.check_limits(wam.JOINT_LOWER, wam.JOINT_UPPER, wam.JOINT_NAMES)
+    return StudyReference(Reference(t, traj.q, traj.qd, traj.qdd), traj, t_knots, poses, q_knots)
+
+
+# ---------------------------------------------------------------------------------------
+# Controllers
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Tuning:
+    pid: PIDGains
+    feedforward: PIDGains
+    ct_kp: np.ndarray
+    ct_kd: np.ndarray
+    ct_ki: np.ndarray
+    m11: float
+    metrics_pid: list
+    metrics_ff: list
+
+
+def tune(cfg: StudyConfig) -> Tuning:
+    """Gains from the nominal model (see iorac_mj.control.tuning for the method)."""
+    model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)
+    lin = joint_linear_models(model, np.random.default_rng(cfg.tuning_seed), cfg.tuning_samples)
+    pid = pole_placement_pid(lin, np.asarray(cfg.pid_omega), cfg.pid_n_ratio)
+    ff = pole_placement_pid(lin, np.asarray(cfg.ff_omega), cfg.pid_n_ratio)
+    delay = 0.5 * cfg.control_every * cfg.timestep  # zero-order hold
+    if cfg.ct_gains == "study":
+        kp, kd, ki = STUDY_KP.copy(), STUDY_KD.copy(), np.zeros(7)
+    else:  # (s + w)^3 on the decoupled double integrator: e''' + kd e'' + kp e' + ki e = 0
+        w = np.asarray(cfg.ct_omega, float)
+        kp, kd, ki = 3 * w**2, 3 * w, w**3
+    return Tuning(pid, ff, kp, kd, ki, float(lin.inertia[0]),
+                  loop_metrics(lin, pid, wam.JOINT_NAMES, delay), loop_metrics(lin, ff, wam.JOINT_NAMES, delay))
+
+
+def make_controller(name: str, cfg: StudyConfig, tuning: Tuning):
+    period = cfg.timestep * cfg.control_every
+    model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)  # the controller's own model
+    limits = wam.TORQUE_LIMITS
+    if name == "decentralized":
+        return DecentralizedPID(tuning.pid, period, limits)
+    if name == "feedforward":
+        return FeedforwardPID(model, tuning.feedforward, period, limits)
+    ct = ComputedTorque(model, tuning.ct_kp, tuning.ct_kd, tuning.ct_ki, period=period, torque_limits=limits)
+    if name == "computed_torque_no_ekf":
+        return ct
+    if name == "computed_torque":
+        ekf = Joint1EKF(cfg.timestep, tuning.m11, process_cov=np.diag(cfg.ekf_process_cov),
+                        measurement_var=cfg.ekf_measurement_var)
+        return JointEKFController(ct, ekf, torque_limit=limits[0])
+    raise ConfigError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")
+
+
+# ---------------------------------------------------------------------------------------
+# One case
+# ---------------------------------------------------------------------------------------
+class TrueStateRecorder:
+    """Records the plant's noise-free joint state (the measurement may be noisy)."""
+
+    def start(self, info) -> None:
+        self.q = np.full((info.n_samples, info.plant.model.nq), np.nan)
+        self.qd = np.full_like(self.q, np.nan)
+        self.count = 0
+
+    def record(self, sample) -> None:
+        self.q[sample.index] = sample.plant.data.qpos
+        self.qd[sample.index] = sample.plant.data.qvel
+        self.count = sample.index + 1
+
+    def finish(self, ok: bool, reason: str | None) -> None:
+        self.q, self.qd = self.q[: self.count], self.qd[: self.count]
+
+
+def joint_absolute_errors(q_ref: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """JAE_i = mean over samples of |q_ref_i - q_i| [rad]."""
+    return np.mean(np.abs(q_ref - q), axis=0)
+
+
+@dataclass
+class CaseResult:
+    key: str
+    jae: np.ndarray
+    tae: float
+    arrays: dict
+    saturation: str
+    wall_time: float
+
+
+def run_case(cfg: StudyConfig, controller_name: str, setting: str, ref: StudyReference, tuning: Tuning,
+             *, recorders: Sequence = (), progress: bool = False) -> CaseResult:
+    """Simulate one controller in one setting on the test model."""
+    if setting not in SETTINGS:
+        raise ConfigError(f"unknown setting {setting!r}; choose clean or noisy")
+    params = wam.make_test_set(cfg.test_seed, cfg.test_fraction)
+    noisy = setting == "noisy"
+    # one Generator per case, derived from the seed and the case, so cases are independent
+    case_index = CONTROLLERS.index(controller_name) * 2 + SETTINGS.index(setting)
+    rng = np.random.default_rng([cfg.seed, case_index])
+    plant = wam.WamPlant(params, q0=ref.reference.r[0], noise_std=cfg.noise_std if noisy else 0.0,
+                         rng=rng if noisy else None, velocity_cutoff=cfg.velocity_cutoff, timestep=cfg.timestep)
+    controller = make_controller(controller_name, cfg, tuning)
+    arrays = ArrayRecorder(extras=("ekf_angle", "ekf_rate", "saturated_joints"))
+    truth = TrueStateRecorder()
+    observe = controller.observe if isinstance(controller, JointEKFController) else None
+    t0 = time.perf_counter()
+    simulate(plant, controller, ref.reference, control_every=cfg.control_every, recorders=[arrays, truth, *recorders],
+             name=f"{controller_name}/{setting}", observe=observe, progress=progress,
+             options=dataclasses.asdict(cfg))
+    wall = time.perf_counter() - t0
+    out = arrays.result()
+    out["q_measured"] = out.pop("q")
+    out["qd_measured"] = out.pop("qd")
+    out["q"] = truth.q
+    out["qd"] = truth.qd
+    jae = joint_absolute_errors(ref.reference.r, truth.q)
+    sat = plant.saturation.summary()
+    return CaseResult(f"{controller_name}/{setting}", jae, float(jae.sum()), out, sat, wall)
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------
+def parse_args(argv: Sequence[str] | None):
+    p = common_parser(NAME, __doc__.split("\n")[0], default_duration=10.0, default_seed=0)
+    p.add_argument("--controllers", default=",".join(CONTROLLERS),
+                   help=f"comma-separated subset of {', '.join(CONTROLLERS)}")
+    p.add_argument("--settings", default=",".join(SETTINGS), help="comma-separated subset of clean, noisy")
+    p.add_argument("--noise-std", type=float, default=0.0226, help="joint-1 measurement noise std [rad] (default 0.0226)")
+    p.add_argument("--ct-gains", choices=("project", "study"), default="project",
+                   help="computed-torque gains: the project's (default) or the study's Kp, Kd")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.reference is not None:
+        raise UserError("--reference is not used by this experiment (the reference comes from the end-effector path)")
+    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ConfigError(f"--controllers: unknown controller {c!r}; choose from {', '.join(CONTROLLERS)}")
+    settings = [s.strip() for s in args.settings.split(",") if s.strip()]
+    for s in settings:
+        if s not in SETTINGS:
+            raise ConfigError(f"--settings: unknown setting {s!r}; choose from clean, noisy")
+    cfg = StudyConfig(duration=args.duration, noise_std=args.noise_std, seed=args.seed, ct_gains=args.ct_gains)
+    cfg.validate()
+    out = OutputDir(args.out or default_out_dir(NAME))
+    out.check_writable()
+    t_start = time.perf_counter()
+    with out:
+        ref = build_reference(cfg)
+        tuning = tune(cfg)
+        results: dict[str, CaseResult] = {}
+        files = []
+        for c in controllers:
+            for s in settings:
+                recorders = []
+                mcap = None
+                if not args.no_mcap:
+                    from iorac_mj.foxglove import McapRecorder
+                    mcap = McapRecorder(out.file(f"{c}_{s}.mcap"))
+                    recorders.append(mcap)
+                if args.video:
+                    recorders.append(_video_recorder(out.file(f"{c}_{s}.mp4")))
+                res = run_case(cfg, c, s, ref, tuning, recorders=recorders, progress=not args.no_progress)
+                results[res.key] = res
+                if "saturated" in res.saturation and mcap is not None:
+                    pass
+                files.append(write_npz_atomic(out.file(f"{c}_{s}.npz"), **res.arrays))
+                if not res.saturation.startswith("torque limits never"):
+                    print(f"warning: {res.key}: {res.saturation}", file=sys.stderr)
+        metrics = _metrics_json(cfg, tuning, ref, results, time.perf_counter() - t_start)
+        files.append(write_json_atomic(out.file("metrics.json"), metrics))
+        table_md = format_table(tuning.metrics_pid)
+        (out.file("pid_tuning.md")).write_text(table_md + "\n") if False else None
+        write_table_csv(tuning.metrics_pid, out.file("pid_tuning.csv"))
+        write_table_csv(tuning.metrics_ff, out.file("feedforward_tuning.csv"))
+        files += [out.file("pid_tuning.csv"), out.file("feedforward_tuning.csv")]
+        if not args.no_figures:
+            files += _figures(out, cfg, ref, tuning, results)
+        rows = []
+        for key, res in results.items():
+            row = {"case": key}
+            row.update({f"JAE{j + 1}": float(v) for j, v in enumerate(res.jae)})
+            row["TAE"] = res.tae
+            row["study TAE"] = "-" if STUDY_TAE.get(key) is None else STUDY_TAE[key]
+            rows.append(row)
+        print("\nPID loops (nominal model, pole placement):")
+        print(table_md)
+        print_summary(out.path, f"{NAME}: JAE per joint and TAE [rad] on the test model", rows, files)
+        print(f"run time {time.perf_counter() - t_start:.1f} s")
+    return 0
+
+
+def _video_recorder(path: Path):
+    try:
+        from iorac_mj.render import VideoRecorder
+    except ImportError as exc:
+        raise UserError(f"--video needs iorac_mj.render ({exc})") from None
+    return VideoRecorder(path)
+
+
+def _metrics_json(cfg, tuning, ref, results, wall) -> dict:
+    cases = {k: {"JAE": r.jae.tolist(), "TAE": r.tae, "saturation": r.saturation, "wall_time_s": r.wall_time}
+             for k, r in results.items()}
+    return {
+        "experiment": NAME,
+        "config": dataclasses.asdict(cfg),
+        "cases": cases,
+        "study_TAE": STUDY_TAE,
+        "test_parameters": wam.make_test_set(cfg.test_seed, cfg.test_fraction).as_dict(),
+        "nominal_parameters": wam.NOMINAL.as_dict(),
+        "gains": {
+            "decentralized": tuning.pid.as_dict(),
+            "feedforward": tuning.feedforward.as_dict(),
+            "computed_torque": {"kp": tuning.ct_kp.tolist(), "kd": tuning.ct_kd.tolist(), "ki": tuning.ct_ki.tolist()},
+            "ekf_m11": tuning.m11,
+        },
+        "pid_loop_metrics": [m.as_dict() for m in tuning.metrics_pid],
+        "feedforward_loop_metrics": [m.as_dict() for m in tuning.metrics_ff],
+        "path": {"type": "circle, world x-z plane, top point = tool pose at path_centre_q, quintic phase",
+                 "radius_m": cfg.path_radius, "start_pose": ref.target_poses[0].tolist()},
+        "wall_time_s": wall,
+    }
+
+
+def _figures(out, cfg, ref, tuning, results) -> list[Path]:
+    return []
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
