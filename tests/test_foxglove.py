@@ -1,0 +1,338 @@
+"""MCAP run logs (iorac_mj.foxglove.McapRecorder) read back with the mcap reader.
+
+The expected values are computed here independently: message counts from the duration and
+the rates, body poses from MuJoCo kinematics of the recorded joint angles, scene geometry
+from the MJCF text of the test model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.records import Message
+from mcap_protobuf.decoder import DecoderFactory
+
+from _twolink import AdaptivePD, TwoLinkPlant, sine_reference, write_model
+from iorac_mj.errors import ConfigError, SimulationError, UserError
+from iorac_mj.foxglove import (
+    DEFAULT_EPOCH_NS,
+    McapRecorder,
+    ReferencePointMarker,
+    SiteMarkers,
+)
+from iorac_mj.paths import FOXGLOVE_DIR
+from iorac_mj.sim import ArrayRecorder, simulate
+
+DURATION = 2.0
+H = 0.002
+TRUE = np.array([1.5, -0.5])
+
+
+def _run(folder: Path, name: str = "run.mcap", controller=None, duration=DURATION, extra=()):
+    model_path = folder / "two_link.xml"
+    if not model_path.exists():
+        write_model(folder)
+    plant = TwoLinkPlant(model_path)
+    arrays = ArrayRecorder()
+    mcap_rec = McapRecorder(
+        folder / name,
+        markers=[SiteMarkers(["v1", "v2", "v3"], connect=True), ReferencePointMarker("end")],
+    )
+    simulate(plant, controller or AdaptivePD(), sine_reference(duration), recorders=[arrays, mcap_rec, *extra],
+             progress=False, true_parameters=TRUE, options={"seed": 3, "gains": np.array([1.0, 2.0])})
+    return folder / name, arrays.result(), plant
+
+
+def _decoded(path: Path):
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [(c.topic, s.name, m, msg) for s, c, m, msg in reader.iter_decoded_messages()]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mcap")
+    path, arrays, plant = _run(folder)
+    return path, arrays, plant, _decoded(path)
+
+
+def test_file_is_valid_with_crcs_and_summary(run):
+    path = run[0]
+    with open(path, "rb") as f:  # full stream read, every CRC checked
+        records = list(StreamReader(f, validate_crcs=True).records)
+    n_messages = sum(isinstance(r, Message) for r in records)
+    with open(path, "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == n_messages
+    assert sum(summary.statistics.channel_message_counts.values()) == n_messages
+    assert not list(path.parent.glob(".*partial"))
+
+
+def test_schema_names_and_every_message_decodes(run):
+    path, decoded = run[0], run[3]
+    expected = {
+        "/tf": "foxglove.FrameTransforms",
+        "/scene": "foxglove.SceneUpdate",
+        "/markers": "foxglove.SceneUpdate",
+        "/joint_states": "foxglove.JointStates",
+        "/reference": "foxglove.JointStates",
+        "/control": "iorac_mj.ControlState",
+        "/estimates": "iorac_mj.ParameterEstimates",
+        "/log": "foxglove.Log",
+    }
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+    assert topics == expected
+    assert all(ch.message_encoding == "protobuf" for ch in summary.channels.values())
+    assert len(decoded) == summary.statistics.message_count
+    for topic, schema, _, msg in decoded:
+        assert schema == expected[topic] == msg.DESCRIPTOR.full_name
+
+
+def test_message_counts_follow_duration_and_rates(run):
+    decoded = run[3]
+    counts: dict[str, int] = {}
+    for topic, *_ in decoded:
+        counts[topic] = counts.get(topic, 0) + 1
+    n_steps = round(DURATION / H)
+    assert counts["/tf"] == DURATION * 50 + 1  # t = 0, 0.02, ..., 2.0
+    assert counts["/markers"] == DURATION * 50 + 1
+    assert counts["/estimates"] == DURATION * 50 + 1
+    assert counts["/scene"] == DURATION * 1 + 1
+    assert counts["/joint_states"] == counts["/reference"] == counts["/control"] == n_steps // 2  # 250 Hz
+    assert counts["/log"] == 3  # started, options, finished (every geom type is drawable)
+
+
+def test_log_times_are_epoch_plus_sim_time_and_monotonic(run):
+    decoded = run[3]
+    last: dict[str, int] = {}
+    for topic, _, m, msg in decoded:
+        assert m.log_time >= last.get(topic, 0), topic
+        last[topic] = m.log_time
+        assert m.publish_time == m.log_time
+        assert DEFAULT_EPOCH_NS <= m.log_time <= DEFAULT_EPOCH_NS + int(DURATION * 1e9)
+        stamp = msg.timestamp if hasattr(msg, "timestamp") and msg.HasField("timestamp") else None
+        if topic == "/tf":
+            stamp = msg.transforms[0].timestamp
+        if topic in ("/scene", "/markers"):
+            stamp = msg.entities[0].timestamp
+        assert stamp is not None, topic
+        assert stamp.seconds * 1_000_000_000 + stamp.nanos == m.log_time, topic
+    js_times = [m.log_time for t, _, m, _ in decoded if t == "/joint_states"]
+    assert np.allclose(np.diff(js_times), 4_000_000)  # control period 4 ms
+    assert js_times[0] == DEFAULT_EPOCH_NS + 2_000_000  # first tick at t = h
+
+
+def test_transforms_reproduce_mujoco_poses(run):
+    _, arrays, plant, decoded = run
+    model = mujoco.MjModel.from_xml_path(str(plant.model_path))
+    data = mujoco.MjData(model)
+    tfs = [(m.log_time, msg) for t, _, m, msg in decoded if t == "/tf"]
+    names = [model.body(b).name for b in range(1, model.nbody)]
+    for log_time, msg in tfs[::17]:
+        k = int(round((log_time - DEFAULT_EPOCH_NS) * 1e-9 / H))
+        data.qpos[:] = arrays["q"][k]
+        mujoco.mj_kinematics(model, data)
+        assert [tf.child_frame_id for tf in msg.transforms] == names
+        for b, tf in enumerate(msg.transforms, start=1):
+            assert tf.parent_frame_id == "world"
+            p = np.array([tf.translation.x, tf.translation.y, tf.translation.z])
+            q_wxyz = np.array([tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z])
+            np.testing.assert_allclose(p, data.xpos[b], atol=1e-12)
+            np.testing.assert_allclose(q_wxyz, data.xquat[b], atol=1e-12)
+    # the arm moved: the poses are not all the same
+    z = [msg.transforms[1].translation.z for _, msg in tfs]
+    assert np.ptp(z) > 0.05
+
+
+def test_joint_states_control_and_estimates_match_the_run(run):
+    _, arrays, _, decoded = run
+    by_topic: dict[str, list] = {}
+    for topic, _, m, msg in decoded:
+        by_topic.setdefault(topic, []).append((int(round((m.log_time - DEFAULT_EPOCH_NS) * 1e-9 / H)), msg))
+    for k, msg in by_topic["/joint_states"][::50]:
+        assert [j.name for j in msg.joints] == ["j1", "j2"]
+        np.testing.assert_allclose([j.position for j in msg.joints], arrays["q"][k], atol=0)
+        np.testing.assert_allclose([j.velocity for j in msg.joints], arrays["qd"][k], atol=0)
+        np.testing.assert_allclose([j.effort for j in msg.joints], arrays["u"][k], atol=0)
+    for k, msg in by_topic["/reference"][::50]:
+        np.testing.assert_allclose([j.position for j in msg.joints], arrays["ref"][k], atol=0)
+        np.testing.assert_allclose([j.acceleration for j in msg.joints], arrays["ref_dd"][k], atol=0)
+    for k, msg in by_topic["/control"][::50]:
+        np.testing.assert_allclose(msg.tracking_error, arrays["q"][k] - arrays["ref"][k], atol=1e-15)
+        np.testing.assert_allclose(msg.feedback_torque, arrays["u_feedback"][k], atol=0)
+        e, ed = arrays["q"][k] - arrays["ref"][k], arrays["qd"][k] - arrays["ref_d"][k]
+        assert msg.HasField("lyapunov")
+        assert msg.lyapunov == pytest.approx(0.5 * (ed @ ed + (np.array([30.0, 15.0]) * e) @ e))
+        assert [d.name for d in msg.diagnostics] == ["xi[0]", "xi[1]"]
+    est = by_topic["/estimates"]
+    for k, msg in est[::10]:
+        assert [p.name for p in msg.parameters] == ["g1", "g2"]
+        np.testing.assert_allclose([p.estimate for p in msg.parameters], arrays["p_hat"][k], atol=0)
+        np.testing.assert_allclose([p.true_value for p in msg.parameters], TRUE)
+    assert np.ptp([msg.parameters[0].estimate for _, msg in est]) > 0  # the estimates moved
+
+
+def _quat_apply(q_xyzw, v):
+    x, y, z, w = q_xyzw
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.array([w, x, y, z]))
+    return mat.reshape(3, 3) @ v
+
+
+def test_scene_has_every_visual_geom_in_its_body_frame(run):
+    decoded = run[3]
+    scenes = [msg for t, _, _, msg in decoded if t == "/scene"]
+    assert all([e.id for e in s.entities] == [e.id for e in scenes[0].entities] for s in scenes)
+    ents = {e.id: e for e in scenes[0].entities}
+    assert set(ents) == {"world", "link1", "link2"}
+    assert all(e.frame_locked and e.frame_id == e.id for e in ents.values())
+    world, link1, link2 = ents["world"], ents["link1"], ents["link2"]
+    # plane (2 x 1 m half sizes -> 2 m square) and base cylinder r 0.05, half height 0.05
+    assert [tuple(round(v, 9) for v in (c.size.x, c.size.y)) for c in world.cubes] == [(2.0, 2.0)]
+    assert [(c.size.x, c.size.z) for c in world.cylinders] == [pytest.approx((0.1, 0.1))]
+    # capsule fromto 0..0.3 along x, r 0.025: a cylinder of length 0.3 and caps at both ends;
+    # the group-3 sphere is not drawn
+    (cyl,) = link1.cylinders
+    assert cyl.size.z == pytest.approx(0.3) and cyl.size.x == pytest.approx(0.05)
+    caps = sorted(round(s.pose.position.x, 9) for s in link1.spheres)
+    assert caps == [0.0, 0.3]
+    assert (cyl.color.r, cyl.color.g, cyl.color.b) == pytest.approx((0.2, 0.3, 0.9))  # material colour
+    # box half sizes 0.12 0.02 0.02 at x = 0.12
+    (box,) = link2.cubes
+    assert (box.size.x, box.size.y, box.pose.position.x) == pytest.approx((0.24, 0.04, 0.12))
+    # the mesh: points in the primitive's pose must land on the MJCF vertices + geom pos
+    (tri,) = link2.triangles
+    o = tri.pose.orientation
+    points = np.array([
+        _quat_apply((o.x, o.y, o.z, o.w), np.array([p.x, p.y, p.z]))
+        + [tri.pose.position.x, tri.pose.position.y, tri.pose.position.z]
+        for p in tri.points
+    ])
+    mjcf = np.array([[0.10, 0, 0], [0.16, 0, 0], [0.10, 0.06, 0], [0.10, 0, 0.06]]) + [0.14, 0, 0]
+    assert len(points) == 4 and len(tri.indices) == 12
+    for v in mjcf:
+        assert np.min(np.linalg.norm(points - v, axis=1)) < 1e-6  # mesh_vert is float32
+    # ellipsoid + the three site markers; tetrahedron edges as one line list
+    assert len(link2.spheres) == 4
+    (edges,) = link2.lines
+    assert len(edges.points) == 3 and len(edges.indices) == 6
+
+
+def test_reference_marker_follows_the_reference(run):
+    _, arrays, plant, decoded = run
+    model = mujoco.MjModel.from_xml_path(str(plant.model_path))
+    data = mujoco.MjData(model)
+    site = model.site("end").id
+    for t, _, m, msg in decoded[::7]:
+        if t != "/markers":
+            continue
+        k = int(round((m.log_time - DEFAULT_EPOCH_NS) * 1e-9 / H))
+        data.qpos[:] = arrays["ref"][k]
+        mujoco.mj_kinematics(model, data)
+        p = msg.entities[0].spheres[0].pose.position
+        np.testing.assert_allclose([p.x, p.y, p.z], data.site_xpos[site], atol=1e-12)
+
+
+def test_log_messages_and_metadata(run):
+    path, _, plant, decoded = run
+    logs = [msg for t, _, _, msg in decoded if t == "/log"]
+    assert "started" in logs[0].message and "two_link_test" in logs[0].message
+    assert json.loads(logs[1].message.removeprefix("options: ")) == {"seed": 3, "gains": [1.0, 2.0]}
+    assert logs[-1].message == "run finished" and logs[-1].level == 2  # INFO
+    with open(path, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    run_meta = meta["iorac_mj.run"]
+    assert run_meta["model_name"] == "two_link_test"
+    assert Path(run_meta["model_path"]) == plant.model_path.resolve()
+    assert json.loads(run_meta["body_names"]) == ["world", "link1", "link2"]
+
+
+def test_same_run_gives_byte_identical_file(tmp_path):
+    a, _, _ = _run(tmp_path, "a.mcap", duration=0.5)
+    b, _, _ = _run(tmp_path, "b.mcap", duration=0.5)
+    assert hashlib.sha256(a.read_bytes()).digest() == hashlib.sha256(b.read_bytes()).digest()
+
+
+def test_failed_run_leaves_a_valid_log_ending_with_the_error(tmp_path):
+    with pytest.raises(SimulationError):
+        _run(tmp_path, "fail.mcap", controller=AdaptivePD(blow_up_at=0.5))
+    path = tmp_path / "fail.mcap"
+    with open(path, "rb") as f:
+        list(StreamReader(f, validate_crcs=True).records)
+    decoded = _decoded(path)
+    last_topic, _, last_m, last = decoded[-1]
+    assert last_topic == "/log" and last.level == 4  # ERROR
+    assert "simulation stopped" in last.message
+    tf_times = [m.log_time for t, _, m, _ in decoded if t == "/tf"]
+    assert tf_times[-1] <= last_m.log_time < DEFAULT_EPOCH_NS + int(0.6e9)
+    assert not list(tmp_path.glob(".*partial"))
+
+
+class _Interrupt:
+    def start(self, info):
+        pass
+
+    def record(self, sample):
+        if sample.t >= 0.3:
+            raise KeyboardInterrupt
+
+    def finish(self, ok, reason):
+        pass
+
+
+def test_interrupted_run_leaves_a_valid_log(tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path, "int.mcap", extra=[_Interrupt()])
+    decoded = _decoded(tmp_path / "int.mcap")
+    assert decoded[-1][3].level == 4 and "interrupted" in decoded[-1][3].message
+
+
+def test_bad_input_gives_one_line_errors_and_no_file(tmp_path):
+    write_model(tmp_path)
+    plant = TwoLinkPlant(tmp_path / "two_link.xml")
+    ref = sine_reference(0.1)
+    with pytest.raises(UserError, match="does not exist") as err:
+        simulate(plant, AdaptivePD(), ref, recorders=[McapRecorder(tmp_path / "no" / "x.mcap")], progress=False)
+    assert "\n" not in str(err.value)
+    with pytest.raises(ConfigError, match="no site named 'tip_site'"):
+        simulate(plant, AdaptivePD(), ref, progress=False,
+                 recorders=[McapRecorder(tmp_path / "x.mcap", markers=[SiteMarkers(["tip_site"])])])
+    with pytest.raises(ConfigError, match="tf_rate"):
+        simulate(plant, AdaptivePD(), ref, recorders=[McapRecorder(tmp_path / "x.mcap", tf_rate=0)], progress=False)
+    with pytest.raises(ConfigError, match="true_parameters"):
+        simulate(plant, AdaptivePD(), ref, recorders=[McapRecorder(tmp_path / "x.mcap")], progress=False,
+                 true_parameters=[1.0, 2.0, 3.0])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["two_link.xml"]
+
+
+def test_layout_opens_3d_and_plots_of_logged_topics(run):
+    layout = json.loads((FOXGLOVE_DIR / "iorac_layout.json").read_text())
+    panels = layout["configById"]
+    kinds = {pid.split("!")[0] for pid in panels}
+    assert {"3D", "Plot"} <= kinds
+    three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
+    assert three_d["followTf"] == "world"
+    assert three_d["topics"]["/scene"]["visible"]
+    logged = {t for t, *_ in run[3]}
+    plot_topics = set()
+    for pid, cfg in panels.items():
+        if pid.startswith("Plot!"):
+            for p in cfg["paths"]:
+                plot_topics.add(re.match(r"(/[a-z_]+)", p["value"]).group(1))
+    assert {"/joint_states", "/reference", "/control", "/estimates"} <= plot_topics
+    assert plot_topics <= logged
+    # every panel placed in the layout tree exists
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
