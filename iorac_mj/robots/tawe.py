@@ -1,0 +1,750 @@
+"""TAWE wrist exoskeleton on the human hand: parameters, model, wrist map, plant wrapper.
+
+Spec: ``shared/spec/tawe.md``. The MuJoCo model (``assets/mjcf/tawe.xml``) has ten hinges:
+
+* four wrist hinges at the wrist centre, ``wrist_rud1`` (z), ``wrist_fe1`` (x),
+  ``wrist_rud2`` (z), ``wrist_fe2`` (x), tied by the joint equalities rud2 = rud1 and
+  fe2 = fe1 — the study's two identical z-then-x rotations in series (spec §2.3, §7
+  "option B"): hand rotation ``R_w = (R_z(a) R_x(c))²``;
+* the six exoskeleton hinges ``w1``..``w6`` (spec §4 frames 14–19), their zero offsets in
+  the body quaternions, so ``qpos[w_k] = q_w(k)``;
+* a weld between the hand's ``IMU2`` site and the exoskeleton's ``ExoIMU2`` site closes the loop.
+
+The study's nine coordinates are ``q = [q_RUD, q_FE, q_SP, q_w1..q_w6]`` (spec §2.1), with
+``(q_RUD, q_FE, q_SP)`` the z-y-x Euler angles of ``R_w`` (``R_w = R_z(q_RUD) R_y(q_SP)
+R_x(q_FE)``). :func:`wrist_angles` maps the wrist hinges to them, with the Jacobian
+``G = ∂(q_RUD, q_FE, q_SP)/∂(hinges)`` and its time derivative (both analytic).
+
+The preserved (independent) coordinates are ``q_p = (q_RUD, q_FE)``; the closed chain has
+two degrees of freedom (10 hinges − 2 joint equalities − 6 weld equations).
+
+Units: m, kg, s, rad, N, N·m. Frames: world = forearm IMU1 frame (+y distal, +z up).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from iorac_mj.errors import ConfigError, UserError
+from iorac_mj.paths import MJCF_DIR, STL_DIR, cad_mesh_dir
+from iorac_mj.sim import Measurement
+
+# ---------------------------------------------------------------------------------------
+# Names
+# ---------------------------------------------------------------------------------------
+#: the model's wrist hinges in qpos order (indices 0..3)
+WRIST_JOINTS = ("wrist_rud1", "wrist_fe1", "wrist_rud2", "wrist_fe2")
+#: the exoskeleton hinges in qpos order (indices 4..9)
+EXO_JOINTS = ("w1", "w2", "w3", "w4", "w5", "w6")
+#: the study's nine coordinates (spec §2.1)
+COORDINATE_NAMES = ("q_RUD", "q_FE", "q_SP", "q_w1", "q_w2", "q_w3", "q_w4", "q_w5", "q_w6")
+#: input vector of :class:`TawePlant` (spec §5.3 inputs 1–4)
+INPUT_NAMES = ("u_RUD", "u_FE", "u_w1", "u_w2")
+#: actuators in the same order
+ACTUATORS = ("human_rud", "human_fe", "w1", "w2")
+#: tendons carrying the Euler-angle-rate damping (rows of G)
+RATE_TENDONS = ("rud_rate", "fe_rate", "sp_rate")
+#: bodies carrying inertia, in the spec's J_r order after the uncertain body (§8)
+INERTIAL_BODIES = ("hand_adjust", "exo_pan", "exo_link1", "exo_link2", "exo_link3", "exo_link4", "exo_attach")
+#: site at each body's COM (same order)
+COM_SITES = ("hand_com", "pan_com", "link1_com", "link2_com", "link3_com", "link4_com", "attach_com")
+#: load-tetrahedron vertex sites on hand_adjust (spec §4 frames 8–11)
+TETRAHEDRON_SITES = ("Handmpt1", "Handmpt2", "Handmpt3", "Handmpt4")
+#: spec frame name -> (kind, MuJoCo name) giving the frame's world pose (fixture ``poses``)
+FRAMES = {
+    "ArmIMU1Frame": ("site", "IMU1"),
+    "ArmBaseDevFrame": ("body", "wrist_base"),
+    "ArmDevFlexFrame": ("body", "hand"),
+    "ArmIMU2Frame": ("site", "IMU2"),
+    "ArmIMU2AdjustFrame": ("body", "hand_adjust"),
+    "ArmHandCOM": ("site", "hand_com"),
+    "ExoIMU1Frame": ("site", "ExoIMU1"),
+    "ExoMedFrame": ("site", "ExoMed"),
+    "ExoPanFrame": ("body", "exo_pan"),
+    "ExoLink12Frame": ("body", "exo_link1"),
+    "ExoLink23Frame": ("body", "exo_link2"),
+    "ExoLink34Frame": ("body", "exo_link3"),
+    "ExoLink45Frame": ("body", "exo_link4"),
+    "ExoAttachFrame": ("body", "exo_attach"),
+    "ExoIMU2Frame": ("site", "ExoIMU2"),
+    "ExoPanCOM": ("site", "pan_com"),
+    "ExoLink1COM": ("site", "link1_com"),
+    "ExoLink2COM": ("site", "link2_com"),
+    "ExoLink3COM": ("site", "link3_com"),
+    "ExoLink4COM": ("site", "link4_com"),
+    "ExoLinkJointCOM": ("site", "attach_com"),
+}
+
+#: plant time step [s] (RK4)
+TIMESTEP = 0.002
+#: armature [kg m²] on each wrist hinge. The four hinges act on one rigid body (the hand),
+#: so without it MuJoCo's joint-space inertia is singular along the one hinge motion that
+#: leaves the hand still; no force acts along that motion (every force acts on the hand),
+#: so a tiny armature regularises it without changing the motion. Its effect on the
+#: reduced inertia is ≈ WRIST_ARMATURE (1e-10 vs. ≈ 7e-3 kg m²).
+WRIST_ARMATURE = 1e-10
+
+
+# ---------------------------------------------------------------------------------------
+# Rotations (spec §1: YPR triple v -> R_z(v3) R_y(v2) R_x(v1))
+# ---------------------------------------------------------------------------------------
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def ypr_matrix(v: Sequence[float]) -> np.ndarray:
+    """``R_z(v[2]) R_y(v[1]) R_x(v[0])`` (spec §1)."""
+    return rot_z(v[2]) @ rot_y(v[1]) @ rot_x(v[0])
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion [w, x, y, z] of a rotation matrix (w ≥ 0)."""
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q if q[0] >= 0 else -q
+
+
+def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
+    """(x-angle φ, y-angle θ, z-angle ψ) with ``R = R_z(ψ) R_y(θ) R_x(φ)`` (|θ| < π/2)."""
+    phi = math.atan2(R[2, 1], R[2, 2])
+    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    psi = math.atan2(R[1, 0], R[0, 0])
+    return phi, theta, psi
+
+
+# ---------------------------------------------------------------------------------------
+# Parameters (spec §3, §5)
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RigidBodyParameters:
+    """Mass [kg], COM [m] in the body's joint frame, inertia [kg m²] about the COM in the
+    joint-frame axes as (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) — the spec's vector order."""
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+    def tensor(self) -> np.ndarray:
+        xx, xy, xz, yy, yz, zz = self.inertia
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _tensor6(xx: float, xy: float, xz: float, yy: float, yz: float, zz: float, mass: float) -> tuple:
+    return tuple(float(mass * v) for v in (xx, xy, xz, yy, yz, zz))
+
+
+@dataclass(frozen=True)
+class TaweParameters:
+    """One TAWE parameter set (spec §3; 118 entries in :meth:`vector`).
+
+    Kinematic entries: ``l11`` IMU1 → wrist centre, ``l12`` rotated wrist frame → hand IMU2,
+    ``l13`` attach frame → exo IMU2, ``l21`` exo base → exo Med frame, ``link_offsets``
+    (l21 link, l22, l23 along y; l24 along x; l25 along z of the link-4 frame), all [m];
+    ``rf1_imu1``, ``rf1_dev``, ``rf1_imu2``, ``rf2_med`` YPR triples [rad]; ``joint_offsets``
+    the six exo zero offsets [rad]. Dynamic entries: gravity ``g`` (exo bodies and point
+    loads) and ``g_hand`` (hand body) [m/s²]; ``constraint_gain`` (the original's Baumgarte
+    gain, unused by MuJoCo); damping ``b_hand`` (on q_RUD, q_FE, q_SP rates), ``b_exo`` (on
+    the exo joints) [N m s/rad]; ``r_tet`` load-tetrahedron size [m]; ``hand_com``
+    (ArmIMU2AdjustFrame) [m]; ``exo_coms`` (six, joint frames) [m]; ``hand`` and ``exo``
+    rigid bodies; ``uncertain`` = (m, Ixx, Ixy, Ixz, Iyy, Iyz, Izz) of the uncertain body at
+    the ArmIMU2AdjustFrame origin (0 in the plant).
+    """
+
+    name: str
+    g: float
+    g_hand: float
+    constraint_gain: float
+    b_hand: float
+    b_exo: float
+    r_tet: float
+    l11: tuple[float, float, float]
+    l12: tuple[float, float, float]
+    l13: tuple[float, float, float]
+    l21: tuple[float, float, float]
+    link_offsets: tuple[float, float, float, float, float]
+    rf1_imu1: tuple[float, float, float]
+    rf1_dev: tuple[float, float, float]
+    rf1_imu2: tuple[float, float, float]
+    rf2_med: tuple[float, float, float]
+    joint_offsets: tuple[float, float, float, float, float, float]
+    hand: RigidBodyParameters
+    exo: tuple[RigidBodyParameters, ...]
+    uncertain: tuple[float, float, float, float, float, float, float] = (0.0,) * 7
+
+    def vector(self) -> np.ndarray:
+        """The spec's 118-entry parameter vector (§3 order)."""
+        parts: list[Sequence[float]] = [
+            (self.g, self.g_hand, self.constraint_gain, self.b_hand, self.b_exo, self.r_tet),
+            self.l11, self.l12, self.l13, self.l21, self.link_offsets,
+            self.rf1_imu1, self.rf1_dev, self.rf1_imu2, self.rf2_med, self.joint_offsets,
+            self.hand.com,
+        ]
+        parts += [b.com for b in self.exo]
+        parts += [(self.hand.mass,) + self.hand.inertia]
+        parts += [(b.mass,) + b.inertia for b in self.exo]
+        parts += [self.uncertain]
+        return np.concatenate([np.asarray(p, float) for p in parts])
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first invalid field."""
+        v = self.vector()
+        if v.shape != (118,):
+            raise ConfigError(f"tawe parameters '{self.name}': expected 118 entries, got {v.size}")
+        if not np.all(np.isfinite(v)):
+            i = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise ConfigError(f"tawe parameters '{self.name}': entry {i + 1} of the 118-vector is not finite")
+        for fld in ("g", "g_hand", "b_hand", "b_exo", "r_tet"):
+            if getattr(self, fld) < 0:
+                raise ConfigError(f"tawe parameters '{self.name}'.{fld}: must be >= 0, got {getattr(self, fld)}")
+        if len(self.exo) != 6:
+            raise ConfigError(f"tawe parameters '{self.name}'.exo: expected 6 bodies, got {len(self.exo)}")
+        for k, body in enumerate((self.hand,) + tuple(self.exo)):
+            if body.mass < 0:
+                raise ConfigError(f"tawe parameters '{self.name}': body {k} mass must be >= 0, got {body.mass}")
+
+    def tetrahedron_vertices(self) -> np.ndarray:
+        """(4, 3) load-tetrahedron vertices in ArmIMU2AdjustFrame [m] (spec §4 frames 8–11)."""
+        r = self.r_tet
+        s6, s3 = math.sqrt(6.0), math.sqrt(3.0)
+        return r * np.array([[-1.0, -1 / s6, -1 / s3], [1.0, -1 / s6, -1 / s3], [0.0, -1 / s6, 2 / s3], [0.0, 3 / s6, 0.0]])
+
+
+_DEG = math.pi / 180.0
+
+#: the plant ("true") parameter set (spec §3–§5)
+TRUE_PARAMETERS = TaweParameters(
+    name="true",
+    g=9.8067,
+    g_hand=9.8067,
+    constraint_gain=100.0,
+    b_hand=0.1,
+    b_exo=0.05,
+    r_tet=0.2 / 3.0 * math.sqrt(6.0),
+    l11=(-0.00628, 0.070, -0.041),
+    l12=(-0.0010113746, 0.0619873505, 0.02798),
+    l13=(-0.005, -0.030, 0.001),
+    l21=(-0.0686, 0.012, 0.0215),
+    link_offsets=(0.120, 0.120, 0.030, 0.010, -0.025),
+    rf1_imu1=(0.0, 0.0, 0.0),
+    rf1_dev=(-10 * _DEG, 15 * _DEG, 5 * _DEG),
+    rf1_imu2=(0.0, 0.0, -10 * _DEG),
+    rf2_med=(0.0, 0.0, 0.0),
+    joint_offsets=(-0.3699, 0.7732, -1.8355, 0.7874, 0.1527, 0.3268),
+    hand=RigidBodyParameters(0.656, (-0.01538, 0.01649, -0.02805),
+                             _tensor6(2.259e-3, -5.823e-4, 1.027e-4, 1.430e-3, 2.206e-4, 3.354e-3, 0.656)),
+    exo=(
+        RigidBodyParameters(0.092, (-0.00308, -0.01054, -0.00187),
+                            _tensor6(2.267e-4, -1.115e-5, -3.116e-6, 1.831e-4, -9.881e-6, 2.478e-4, 0.092)),
+        RigidBodyParameters(0.028, (0.02042, 0.04805, 0.0),
+                            _tensor6(1.490e-3, -1.936e-4, -2.869e-4, 1.114e-3, -6.778e-4, 5.672e-4, 0.028)),
+        RigidBodyParameters(0.032, (0.03456, 0.060, 0.0),
+                            _tensor6(2.169e-3, -1.516e-4, 3.318e-4, 1.860e-3, 8.138e-4, 4.813e-4, 0.032)),
+        RigidBodyParameters(0.012, (0.00906, 0.00828, 0.0),
+                            _tensor6(5.682e-5, 2.011e-5, 9.749e-9, 1.630e-4, -2.356e-9, 1.776e-4, 0.012)),
+        RigidBodyParameters(0.018, (0.00172, -0.00449, -0.01065),
+                            _tensor6(1.602e-4, 4.302e-7, -4.109e-5, 1.493e-4, -2.381e-5, 1.656e-4, 0.018)),
+        RigidBodyParameters(0.030, (-0.00132, -0.01835, -0.00232),
+                            _tensor6(2.260e-4, 1.539e-5, 1.650e-12, 3.106e-4, -6.426e-12, 5.167e-4, 0.030)),
+    ),
+)
+
+
+def controller_parameters(wki: bool, uncertain: Sequence[float] | None = None) -> TaweParameters:
+    """The controller's parameter set (spec §3 ``ppValCtrlNoWKI`` / ``ppValCtrlWKI``, §10).
+
+    Both: hand gravity scalar, hand and exo damping 0; hand mass/inertia 0 (the hand is
+    represented by the uncertain body and the tetrahedron loads); ``uncertain`` = the
+    current estimates (m, Ixx, Ixy, Ixz, Iyy, Iyz, Izz), default 0. With ``wki`` also the
+    wrist geometry l11, l12, the wrist base angles and the hand COM are zeroed (the EKF
+    overwrites l11, l12 and the angles every control tick).
+    """
+    p = TRUE_PARAMETERS
+    unc = (0.0,) * 7 if uncertain is None else tuple(float(x) for x in uncertain)
+    if len(unc) != 7:
+        raise ConfigError(f"controller_parameters: uncertain must have 7 entries, got {len(unc)}")
+    out = replace(
+        p,
+        name="controller_wki" if wki else "controller_no_wki",
+        g_hand=0.0,
+        b_hand=0.0,
+        b_exo=0.0,
+        hand=RigidBodyParameters(0.0, p.hand.com, (0.0,) * 6),
+        uncertain=unc,
+    )
+    if wki:
+        zero3 = (0.0, 0.0, 0.0)
+        out = replace(out, l11=zero3, l12=zero3, rf1_dev=zero3,
+                      hand=RigidBodyParameters(0.0, zero3, (0.0,) * 6))
+    return out
+
+
+#: the controller set without wrist kinematic identification (uncertain body at 0)
+CONTROLLER_NO_WKI = controller_parameters(wki=False)
+#: the controller set with wrist kinematic identification (uncertain body at 0)
+CONTROLLER_WKI = controller_parameters(wki=True)
+
+
+# ---------------------------------------------------------------------------------------
+# Model building (MjSpec)
+# ---------------------------------------------------------------------------------------
+#: generated mesh -> (CAD file of the authors' folder or None when it lacks it, scale)
+CAD_MESHES = {
+    "tawe_forearm": ("taweArmBase.STL", 0.001),
+    "tawe_hand": ("taweArmHand.STL", 0.001),
+    "tawe_exo_base": ("taweExoBaseLink.STL", 1.0),
+    "tawe_pan": ("taweExoPan.STL", 1.0),
+    "tawe_link1": ("taweExoLink1.STL", 0.001),
+    "tawe_link2": (None, 1.0),  # taweExoLink2.STL missing in the authors' folder
+    "tawe_link3": (None, 1.0),  # taweExoLink3.STL missing
+    "tawe_link4": (None, 1.0),  # taweExoLink4.STL missing
+    "tawe_attach": ("taweExoLinkJoint.STL", 0.001),
+}
+
+
+def _quat_of_ypr(v: Sequence[float]) -> np.ndarray:
+    return matrix_to_quat(ypr_matrix(v))
+
+
+def _axis_quat(axis: str, angle: float) -> np.ndarray:
+    return matrix_to_quat({"x": rot_x, "y": rot_y, "z": rot_z}[axis](angle))
+
+
+def build_spec(
+    params: TaweParameters = TRUE_PARAMETERS,
+    *,
+    scene: bool = False,
+    cad_meshes: str | os.PathLike | None = None,
+    use_cad: bool | None = None,
+) -> tuple[mujoco.MjSpec, list[str]]:
+    """The TAWE MjSpec with ``params`` written into it, and log lines about the meshes.
+
+    Kinematic parameters set frame offsets and joint zero offsets; dynamic ones set masses,
+    COMs, inertias, damping and gravity. A body whose mass is 0 in ``params`` (the
+    controller sets' hand) keeps a negligible placeholder mass (1e-9 kg) so that the model
+    compiles — such a model is for kinematics only (controllers take inertia from
+    :mod:`iorac_mj.dynamics`).
+
+    CAD meshes: ``cad_meshes`` (or ``$IORAC_MJ_CAD_MESHES`` when ``use_cad`` is not False)
+    names the authors' STL folder; its files replace the generated meshes at the spec's
+    scales, except the three links the folder lacks (kept generated; logged).
+
+    Raises:
+        ConfigError: invalid parameters. UserError: a CAD folder or file is missing.
+    """
+    params.validate()
+    path = MJCF_DIR / ("tawe_scene.xml" if scene else "tawe.xml")
+    spec = mujoco.MjSpec.from_file(str(path))
+    # meshdir is relative to the model file; make it absolute so the spec compiles anywhere.
+    spec.meshdir = str(STL_DIR)
+    p = params
+
+    def body(name: str) -> mujoco.MjsBody:
+        return spec.body(name)
+
+    def site(name: str) -> mujoco.MjsSite:
+        return spec.site(name)
+
+    spec.option.gravity = np.array([0.0, 0.0, -p.g])
+    # forearm IMU frame
+    body("forearm").quat = _quat_of_ypr(p.rf1_imu1)
+    body("wrist_base").pos = np.array(p.l11)
+    body("wrist_base").quat = _quat_of_ypr(p.rf1_dev)
+    site("IMU2").pos = np.array(p.l12)
+    body("hand_adjust").pos = np.array(p.l12)
+    body("hand_adjust").quat = _quat_of_ypr(p.rf1_imu2)
+    site("ExoIMU2").pos = np.array(p.l13)
+    site("ExoIMU2").quat = matrix_to_quat(ypr_matrix(p.rf1_imu2).T)
+    site("ExoMed").pos = np.array(p.l21)
+    site("ExoMed").quat = _quat_of_ypr(p.rf2_med)
+    med = ypr_matrix(p.rf2_med)
+    off = p.joint_offsets
+    body("exo_pan").pos = np.array(p.l21)
+    body("exo_pan").quat = matrix_to_quat(med @ rot_z(off[0]))
+    body("exo_link1").quat = _axis_quat("x", off[1])
+    body("exo_link2").pos = np.array([0.0, p.link_offsets[0], 0.0])
+    body("exo_link2").quat = _axis_quat("x", off[2])
+    body("exo_link3").pos = np.array([0.0, p.link_offsets[1], 0.0])
+    body("exo_link3").quat = _axis_quat("x", off[3])
+    body("exo_link4").pos = np.array([0.0, p.link_offsets[2], 0.0])
+    body("exo_link4").quat = _axis_quat("y", off[4])
+    body("exo_attach").pos = np.array([p.link_offsets[3], 0.0, p.link_offsets[4]])
+    body("exo_attach").quat = _axis_quat("z", off[5])
+
+    # tetrahedron vertices
+    for name, vertex in zip(TETRAHEDRON_SITES, p.tetrahedron_vertices()):
+        site(name).pos = vertex
+
+    # inertias (COM sites follow the COMs)
+    bodies = (p.hand,) + tuple(p.exo)
+    for bname, sname, rb in zip(INERTIAL_BODIES, COM_SITES, bodies):
+        b = body(bname)
+        xx, xy, xz, yy, yz, zz = rb.inertia
+        if rb.mass > 0:
+            b.mass = rb.mass
+            b.fullinertia = np.array([xx, yy, zz, xy, xz, yz])
+        else:
+            b.mass = 1e-9
+            b.fullinertia = np.array([1e-12, 1e-12, 1e-12, 0.0, 0.0, 0.0])
+        b.ipos = np.array(rb.com)
+        b.explicitinertial = True
+        site(sname).pos = np.array(rb.com)
+    # The hand's weight uses its own gravity scalar g_hand (spec §5.2): MuJoCo has one
+    # gravity, so g_hand != g is applied by the plant wrapper (gravcomp would need g_hand <= g).
+    for jname in EXO_JOINTS:
+        spec.joint(jname).damping = np.array([p.b_exo, 0.0, 0.0])  # linear damping only
+    for tname in RATE_TENDONS:
+        spec.tendon(tname).damping = np.array([p.b_hand, 0.0, 0.0])
+
+    log: list[str] = []
+    folder = cad_mesh_dir(cad_meshes) if use_cad is not False else None
+    if folder is not None:
+        if not folder.is_dir():
+            raise UserError(f"CAD mesh folder {folder} does not exist (from --cad-meshes or $IORAC_MJ_CAD_MESHES)")
+        for mesh_name, (cad_file, scale) in CAD_MESHES.items():
+            mesh = spec.mesh(mesh_name)
+            if cad_file is None:
+                log.append(f"CAD folder lacks the {mesh_name.removeprefix('tawe_')} mesh: using the generated {mesh_name}.stl")
+                continue
+            cad_path = folder / cad_file
+            if not cad_path.is_file():
+                raise UserError(f"CAD mesh {cad_path} not found (expected in the authors' TAWE folder)")
+            mesh.file = str(cad_path)
+            mesh.scale = np.array([scale] * 3)
+            log.append(f"mesh {mesh_name}: CAD file {cad_file} at scale {scale:g}")
+    return spec, log
+
+
+def load(
+    params: TaweParameters = TRUE_PARAMETERS,
+    *,
+    scene: bool = False,
+    cad_meshes: str | os.PathLike | None = None,
+    use_cad: bool | None = None,
+) -> mujoco.MjModel:
+    """Compiled TAWE model with ``params`` (see :func:`build_spec`)."""
+    spec, _ = build_spec(params, scene=scene, cad_meshes=cad_meshes, use_cad=use_cad)
+    return spec.compile()
+
+
+# ---------------------------------------------------------------------------------------
+# Wrist map: hinges (a1, c1, a2, c2) <-> study coordinates (q_RUD, q_FE, q_SP)
+# ---------------------------------------------------------------------------------------
+_AXES = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+_ROTS = (rot_z, rot_x, rot_z, rot_x)
+
+
+@dataclass
+class WristMap:
+    """The wrist angles and their derivatives at one hinge state.
+
+    Attributes:
+        angles: (q_RUD, q_FE, q_SP) [rad].
+        rates: their time derivatives [rad/s] (zero when no hinge rates were given).
+        G: (3, 4) ∂(q_RUD, q_FE, q_SP)/∂(a1, c1, a2, c2).
+        G_dot: (3, 4) dG/dt along the given hinge rates.
+        rotation: R_w (3, 3), hand frame relative to the wrist base frame.
+    """
+
+    angles: np.ndarray
+    rates: np.ndarray
+    G: np.ndarray
+    G_dot: np.ndarray
+    rotation: np.ndarray
+
+
+def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
+    """Map the four wrist hinge angles (a1, c1, a2, c2) [rad] (and rates) to the study's
+    (q_RUD, q_FE, q_SP) with the Jacobian G and its time derivative (analytic).
+
+    Derivation: with ``R_w = R1 R2 R3 R4`` the hand's body-frame angular velocity is
+    ``ω_b = Σ_j w_j θ̇_j``, ``w_j = (R_{j+1}···R_4)ᵀ e_j``; the z-y-x Euler rates are
+    ``E⁻¹(φ, θ) ω_b`` (spec §11), so ``G = P E⁻¹ W`` (P reorders to RUD, FE, SP).
+    ``ẇ_j = −Ω_j × w_j`` with ``Ω_j = Σ_{k>j} w_k θ̇_k``, and ``Ė⁻¹`` follows from φ̇, θ̇.
+    """
+    th = np.asarray(hinges, float)
+    if th.shape != (4,):
+        raise ValueError(f"wrist_angles: expected 4 hinge angles, got shape {th.shape}")
+    thd = np.zeros(4) if hinge_rates is None else np.asarray(hinge_rates, float)
+    rots = [f(a) for f, a in zip(_ROTS, th)]
+    R = rots[0] @ rots[1] @ rots[2] @ rots[3]
+    # w_j: joint axis j in hand axes
+    W = np.zeros((3, 4))
+    tail = np.eye(3)  # R_{j+1} ... R_4
+    for j in range(3, -1, -1):
+        W[:, j] = tail.T @ _AXES[j]
+        tail = rots[j] @ tail
+    phi, theta, psi = euler_zyx(R)
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    if abs(ct) < 1e-9:
+        raise UserError(f"wrist_angles: the supination-pronation angle {theta:.6g} rad is at the Euler singularity")
+    tt = st / ct
+    Einv = np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])  # -> (φ̇, θ̇, ψ̇)
+    G_phi_theta_psi = Einv @ W
+    order = [2, 0, 1]  # (ψ, φ, θ) = (RUD, FE, SP)
+    G = G_phi_theta_psi[order]
+    omega_b = W @ thd
+    euler_rates = Einv @ omega_b  # (φ̇, θ̇, ψ̇)
+    phid, thetad = euler_rates[0], euler_rates[1]
+    # dW/dt
+    W_dot = np.zeros((3, 4))
+    Omega = np.zeros(3)
+    for j in range(3, -1, -1):
+        W_dot[:, j] = -np.cross(Omega, W[:, j])
+        Omega = Omega + W[:, j] * thd[j]
+    c2 = ct * ct
+    Einv_dot = np.array(
+        [
+            [0.0, cp * tt * phid + sp * thetad / c2, -sp * tt * phid + cp * thetad / c2],
+            [0.0, -sp * phid, -cp * phid],
+            [0.0, cp * phid / ct + sp * st * thetad / c2, -sp * phid / ct + cp * st * thetad / c2],
+        ]
+    )
+    G_dot = (Einv_dot @ W + Einv @ W_dot)[order]
+    return WristMap(
+        angles=np.array([psi, phi, theta]),
+        rates=euler_rates[order],
+        G=G,
+        G_dot=G_dot,
+        rotation=R,
+    )
+
+
+def split_wrist_rotation(rud: float, fe: float, *, tol: float = 1e-14, max_iter: int = 50) -> tuple[float, float]:
+    """Per-joint angles (a, c) with ``(R_z(a) R_x(c))²`` having Euler angles
+    (q_RUD, q_FE) = (rud, fe) [rad] (Newton from a = rud/2, c = fe/2).
+
+    Raises:
+        UserError: no such split exists near the start (the wrist angles are out of range).
+    """
+    x = np.array([0.5 * rud, 0.5 * fe])
+    target = np.array([rud, fe])
+    for _ in range(max_iter):
+        wm = wrist_angles([x[0], x[1], x[0], x[1]])
+        err = wm.angles[:2] - target
+        if np.max(np.abs(err)) < tol:
+            return float(x[0]), float(x[1])
+        Jp = np.column_stack([wm.G[:2, 0] + wm.G[:2, 2], wm.G[:2, 1] + wm.G[:2, 3]])
+        x = x - np.linalg.solve(Jp, err)
+    raise UserError(
+        f"set_wrist_state: no two-joint wrist split gives q_RUD = {rud:.6g}, q_FE = {fe:.6g} rad "
+        f"(Newton did not converge; residual {np.max(np.abs(err)):.3g} rad)"
+    )
+
+
+class WristPreservedCoordinates:
+    """Preserved coordinates (q_RUD, q_FE) of the TAWE chain for
+    :class:`iorac_mj.dynamics.reduced.ClosedChain`."""
+
+    n = 2
+
+    def __init__(self, model: mujoco.MjModel):
+        self.dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in WRIST_JOINTS])
+        self.qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in WRIST_JOINTS])
+        self.nv = model.nv
+
+    def wrist(self, data: mujoco.MjData) -> WristMap:
+        return wrist_angles(data.qpos[self.qpos], data.qvel[self.dofs])
+
+    def values(self, data: mujoco.MjData) -> np.ndarray:
+        return wrist_angles(data.qpos[self.qpos]).angles[:2]
+
+    def jacobian(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        wm = self.wrist(data)
+        G = np.zeros((2, self.nv))
+        G_dot = np.zeros((2, self.nv))
+        G[:, self.dofs] = wm.G[:2]
+        G_dot[:, self.dofs] = wm.G_dot[:2]
+        return G, G_dot
+
+
+def study_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, WristMap]:
+    """(S, Ṡ, wrist map) with ``q̇_study = S qvel`` (9 × nv): rows 1–3 the wrist Jacobian G
+    on the wrist hinges, rows 4–9 the exo hinges."""
+    pc = WristPreservedCoordinates(model)
+    wm = pc.wrist(data)
+    S = np.zeros((9, model.nv))
+    S_dot = np.zeros((9, model.nv))
+    S[:3, pc.dofs] = wm.G
+    S_dot[:3, pc.dofs] = wm.G_dot
+    for k, j in enumerate(EXO_JOINTS):
+        S[3 + k, model.jnt_dofadr[model.joint(j).id]] = 1.0
+    return S, S_dot, wm
+
+
+def study_state(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """The study's q (9) and q̇ (9) from the model state (spec §2.1 order)."""
+    S, _, wm = study_jacobian(model, data)
+    exo = np.array([data.qpos[model.jnt_qposadr[model.joint(j).id]] for j in EXO_JOINTS])
+    return np.concatenate([wm.angles, exo]), S @ data.qvel
+
+
+def closed_chain(model: mujoco.MjModel) -> "ClosedChain":
+    """The TAWE :class:`~iorac_mj.dynamics.reduced.ClosedChain` (weld + wrist equalities,
+    preserved coordinates (q_RUD, q_FE))."""
+    from iorac_mj.dynamics.reduced import ClosedChain
+
+    return ClosedChain(model, WristPreservedCoordinates(model))
+
+
+def set_wrist_state(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    rud: float,
+    fe: float,
+    rud_dot: float = 0.0,
+    fe_dot: float = 0.0,
+    *,
+    exo_guess: Sequence[float] | None = None,
+    chain: "ClosedChain | None" = None,
+) -> None:
+    """Put the whole closed chain on the constraint manifold with wrist angles
+    (q_RUD, q_FE) = (rud, fe) [rad] and rates (rud_dot, fe_dot) [rad/s].
+
+    The wrist hinges start from the exact two-joint split (:func:`split_wrist_rotation`),
+    the exo joints from ``exo_guess`` (default: their current values); Newton on all
+    internal coordinates closes the weld to 1e-14 with (q_RUD, q_FE) held; then
+    ``qvel = J_c (rud_dot, fe_dot)``; ``mj_forward`` is called.
+
+    Raises:
+        UserError: no closed pose exists near the start (e.g. the exoskeleton cannot reach).
+    """
+    for label, v in (("rud", rud), ("fe", fe), ("rud_dot", rud_dot), ("fe_dot", fe_dot)):
+        if not math.isfinite(float(v)):
+            raise UserError(f"set_wrist_state: {label} = {v} is not finite")
+    a, c = split_wrist_rotation(float(rud), float(fe))
+    pc = WristPreservedCoordinates(model)
+    data.qpos[pc.qpos] = [a, c, a, c]
+    if exo_guess is not None:
+        guess = np.asarray(exo_guess, float)
+        if guess.shape != (6,):
+            raise UserError(f"set_wrist_state: exo_guess must have 6 entries, got {guess.size}")
+        for k, j in enumerate(EXO_JOINTS):
+            data.qpos[model.jnt_qposadr[model.joint(j).id]] = guess[k]
+    chain = chain or closed_chain(model)
+    chain.place(data, np.array([rud, fe]), np.array([rud_dot, fe_dot]),
+                what=f"set_wrist_state(rud={rud:.6g}, fe={fe:.6g})")
+
+
+# ---------------------------------------------------------------------------------------
+# Model-side dynamics (controller and reference terms)
+# ---------------------------------------------------------------------------------------
+#: names of the 10 uncertain-body parameters (spec §9 p̂₁)
+UNCERTAIN_PARAMETER_NAMES = ("m_unc", "Ixx_unc", "Ixy_unc", "Ixz_unc", "Iyy_unc", "Iyz_unc", "Izz_unc", "mu1", "mu2", "mu3")
+
+
+def wrist_damping_force(model: mujoco.MjModel, data: mujoco.MjData, b_hand: float, b_exo: float) -> np.ndarray:
+    """Damping generalized force (nv,) in model coordinates [N m]: ``−b_hand Gᵀ G θ̇`` on
+    the wrist hinges (the study's ``−b1 q̇_i`` on q_RUD, q_FE, q_SP) and ``−b_exo q̇`` on
+    the exo hinges."""
+    S, _, _ = study_jacobian(model, data)
+    b = np.array([b_hand] * 3 + [b_exo] * 6)
+    return S.T @ (-b * (S @ data.qvel))
+
+
+def input_matrices(model: mujoco.MjModel, data: mujoco.MjData, g: float) -> dict[str, np.ndarray]:
+    """Full input matrices (generalized force = B u), model coordinates (spec §5.3):
+    ``"tawe"`` (nv × 2) torques on w1, w2; ``"human"`` (nv × 2) torques u1 about the wrist
+    base z axis and u2 about the hand x axis, on the hand; ``"mu"`` (nv × 4) the vertical
+    loads ``−g μ_k ẑ`` at the tetrahedron vertices. Needs current kinematics."""
+    nv = model.nv
+    B = np.zeros((nv, 2))
+    for k, j in enumerate(("w1", "w2")):
+        B[model.jnt_dofadr[model.joint(j).id], k] = 1.0
+    hand = model.body("hand").id
+    jacr = np.zeros((3, nv))
+    mujoco.mj_jacBody(model, data, None, jacr, hand)
+    z_base = data.xmat[model.body("wrist_base").id].reshape(3, 3)[:, 2]
+    x_hand = data.xmat[hand].reshape(3, 3)[:, 0]
+    Bh = np.column_stack([jacr.T @ z_base, jacr.T @ x_hand])
+    Bmu = np.zeros((nv, 4))
+    jacp = np.zeros((3, nv))
+    for k, s in enumerate(TETRAHEDRON_SITES):
+        mujoco.mj_jacSite(model, data, jacp, None, model.site(s).id)
+        Bmu[:, k] = -g * jacp[2]
+    return {"tawe": B, "human": Bh, "mu": Bmu}
+
+
+def dynamics_terms(model: mujoco.MjModel, params: TaweParameters):
+    """(known BodyTerms, known PointLoads) of ``params`` on ``model`` (spec §5): the hand
+    (inertia about its COM in ArmIMU2AdjustFrame axes; weight scaled by g_hand/g) and the
+    six exo bodies (about their COMs, joint-frame axes), weights at the COMs."""
+    from iorac_mj.dynamics.chain import BodyTerm, PointLoad
+
+    terms, loads = [], []
+    bodies = (params.hand,) + tuple(params.exo)
+    for bname, rb in zip(INERTIAL_BODIES, bodies):
+        bid = model.body(bname).id
+        terms.append(BodyTerm(bid, rb.mass, rb.tensor(), np.array(rb.com), name=bname))
+        scale = params.g_hand / params.g if (bname == "hand_adjust" and params.g > 0) else 1.0
+        loads.append(PointLoad(bid, np.array(rb.com), rb.mass * scale, name=f"{bname}_weight"))
+    return terms, loads
+
+
+def reduced_model(
+    params: TaweParameters = TRUE_PARAMETERS,
+    model: mujoco.MjModel | None = None,
+    *,
+    jdot: str = "exact",
+    factorization: str = "original",
+    regressor_rotation: str = "hand_adjust",
+):
+    """The reduced 2-DOF TAWE model (:class:`~iorac_mj.dynamics.reduced.ReducedChainModel`)
+    with ``params``: known bodies and weights, the uncertain body at the
+    ArmIMU2AdjustFrame origin with its four tetrahedron vertex loads (θ = the 10
+    :data:`UNCERTAIN_PARAMETER_NAMES`, initialised from ``params.uncertain`` and μ = 0),
+    damping on the Euler-angle rates, inputs ``tawe``, ``human``, ``mu``.
+
+    ``regressor_rotation``: ``"hand_adjust"`` rotates the uncertain inertia with its own
+    frame (consistent with the model); ``"hand"`` with ArmIMU2Frame as the original
+    code does (spec §14 item 5).
+    """
+    from iorac_mj.dynamics.adaptive import AdaptiveChainModel, UncertainBodySpec
+    from iorac_mj.dynamics.chain import FULL_INERTIA_BASIS
+
+    if regressor_rotation not in ("hand_adjust", "hand"):
+        raise ConfigError(f"regressor_rotation must be 'hand_adjust' or 'hand', got {regressor_rotation!r}")
+    model = model if model is not None else load(params if params.hand.mass > 0 else TRUE_PARAMETERS)
+    terms, loads = dynamics_terms(model, params)
+    adjust = model.body("hand_adjust").id
+    spec = UncertainBodySpec(
+        body_id=adjust,
+        vertices=params.tetrahedron_vertices(),
+        inertia_basis=FULL_INERTIA_BASIS,
+        names=UNCERTAIN_PARAMETER_NAMES,
+        rotation_body_id=model.body(regressor_rotation).id,
+    )
+    full = AdaptiveChainModel(model, terms, loads, [spec], gravity=params.g, jdot=jdot, factorization=factorization)
+    from iorac_mj.dynamics.reduced import ReducedChainModel
+
+    chain = closed_chain(model)
+    b_hand, b_exo, g = params.b_hand, params.b_exo, params.g
+    reduced = ReducedChainModel(
+        chain,
+        full,
+        extra_force=lambda data: wrist_damping_force(model, data, b_hand, b_exo),
+        input_matrices=lambda data: input_matrices(model, data, g),
+        factorization=factorization,
+    )
+    theta = np.zeros(10)
+    theta[:7] = params.uncertain
+    reduced.set_parameters(theta)
+    return reduced
