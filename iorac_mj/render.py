@@ -252,14 +252,12 @@ class VideoRecorder:
         self.shadows, self.reflections = bool(shadows), bool(reflections)
         self._writer: VideoWriter | None = None
         self._renderer: OffscreenRenderer | None = None
+        #: frames written so far in this run
+        self.frames = 0
 
     def validate(self, model: mujoco.MjModel) -> None:
         """Check the options against a model before a run (raises ConfigError)."""
         camera_id(model, self.camera)
-
-    @property
-    def frames(self) -> int:
-        return 0 if self._writer is None else self._writer.frames
 
     def start(self, info: Any) -> None:
         model = info.plant.model
@@ -269,6 +267,7 @@ class VideoRecorder:
         self._data = mujoco.MjData(model)
         self._next_frame = 0
         self._next_index = 0
+        self.frames = 0
         self._renderer = OffscreenRenderer(model, width=self.width, height=self.height, camera=self.camera,
                                            shadows=self.shadows, reflections=self.reflections)
         try:
@@ -293,6 +292,7 @@ class VideoRecorder:
         frame = self._renderer.render(data)
         while self._next_index <= sample.index:  # fps above the sample rate repeats frames
             self._writer.write(frame)
+            self.frames += 1
             self._next_frame += 1
             self._next_index = self._frame_index(self._next_frame)
 
