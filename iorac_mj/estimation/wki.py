@@ -1,0 +1,500 @@
+"""Wrist kinematics identification (WKI): an extended Kalman filter on two IMUs.
+
+Spec tawe.md §11. The forearm IMU1 (frame 2, = world) and the hand IMU2 (frame 5) give, at
+250 Hz, the relative orientation ``Q_meas`` and the relative position ``d_meas`` (in IMU1's
+frame). The filter estimates the wrist's kinematic parameters and its angles:
+
+======  =====  =================================================================
+index   name   meaning
+======  =====  =================================================================
+0:4     quat0  orientation of the wrist base (socket) frame 3 in IMU1, w-first
+4       c_w    coefficient of the wrist model ``r_w`` below (0.5: two-joint wrist,
+               1: single z-then-x universal joint)
+5:8     dd0    IMU1 → wrist centre translation [m], in IMU1 axes (spec's l11)
+8:11    dd1    wrist centre → IMU2 translation [m], in the rotated wrist frame 4 (l12)
+11:14   κ      wrist angles ``[FE, SP, RUD]`` [rad] (YPR triple of the wrist rotation)
+14:17   κ_int  their time integrals [rad s] (a weak pseudo-measurement keeps their
+               mean near zero, which stops quat0 from drifting)
+======  =====  =================================================================
+
+Input ``u = [Q_meas (4); d_meas (3)]``.
+
+* prediction: parameters constant, ``κ⁻ = YPR(conj(quat0) ⊗ Q_meas)``,
+  ``κ_int⁻ = κ_int + Δt κ⁻``;
+* observation (true value 0, 8 rows): ``y1 = −Q_y(quat(κ)) + c_w sin(κ1/2) sin(κ3/2)``,
+  ``y2:4 = dd0 + R(quat0) R(κ) dd1 − d_meas``, ``y5 = |quat0|² − 1``, ``y6:8 = w ∘ κ_int``;
+* ``P⁻ = F P Fᵀ + F_v Q F_vᵀ + Q_b``, ``S = H P⁻ Hᵀ + H_w R H_wᵀ + R_b``, ``x = x⁻ − K y(x⁻)``,
+  then quat0 is renormalised.
+
+Implementation notes:
+
+* The filter is filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` (subclassed:
+  the nonlinear prediction replaces ``predict_x``; the per-step process covariance
+  ``F_v Q F_vᵀ + Q_b`` and observation covariance ``H_w R H_wᵀ + R_b`` are handed to
+  filterpy's ``predict``/``update``; the quaternion renormalisation runs after ``update``).
+  filterpy updates the covariance in Joseph form, algebraically equal to the spec's
+  ``P⁻ − K S Kᵀ`` for the optimal gain and better conditioned.
+* ``F, F_v`` (at the previous posterior and the current input) and ``H, H_w`` (at the
+  prior) are computed by complex-step differentiation of the same batched numpy model
+  functions that give the values (:func:`predict_state`, :func:`observe`): exact to
+  rounding, no hand-derived expressions to keep in sync.
+* Inside the model, quat0 and Q_meas are used through their normalised rotations, so the
+  Jacobians have no component along the quaternion's radial direction; only ``y5``
+  constrains the norm. (quat0 is renormalised after every update, so the values equal the
+  un-normalised formulas.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from iorac_mj.errors import ConfigError
+from iorac_mj.rotations import (
+    complex_step_jacobian,
+    euler_rate_matrix,
+    quat_conj,
+    quat_mul,
+    quat_normalize,
+    quat_to_mat,
+    quat_to_ypr,
+    ypr_to_quat,
+)
+
+__all__ = [
+    "STATE_SIZE",
+    "INPUT_SIZE",
+    "OBSERVATION_SIZE",
+    "STATE_NAMES",
+    "QUAT0",
+    "CW",
+    "DD0",
+    "DD1",
+    "KAPPA",
+    "KAPPA_INT",
+    "CW_SOURCES",
+    "WkiSettings",
+    "WkiSnapshot",
+    "WristKinematicsEKF",
+    "WristEstimate",
+    "predict_state",
+    "observe",
+    "initial_state",
+    "imu_measurement",
+    "wrist_constraint",
+    "wrist_constraint_gradient",
+    "controller_wrist_state",
+]
+
+STATE_SIZE = 17
+INPUT_SIZE = 7
+OBSERVATION_SIZE = 8
+
+QUAT0 = slice(0, 4)
+CW = 4
+DD0 = slice(5, 8)
+DD1 = slice(8, 11)
+KAPPA = slice(11, 14)
+KAPPA_INT = slice(14, 17)
+_QMEAS = slice(0, 4)  # in u
+_DMEAS = slice(4, 7)
+
+STATE_NAMES: tuple[str, ...] = (
+    "quat0_w", "quat0_x", "quat0_y", "quat0_z",
+    "c_w",
+    "dd0_x", "dd0_y", "dd0_z",
+    "dd1_x", "dd1_y", "dd1_z",
+    "kappa_FE", "kappa_SP", "kappa_RUD",
+    "kappa_int_FE", "kappa_int_SP", "kappa_int_RUD",
+)  # fmt: skip
+
+#: where the wrist-model coefficient of the controller's constraint row comes from:
+#: "estimate" = the EKF state x[4]; "original" = the EKF step size pp(5) = Δt, which is
+#: what the original passes (spec tawe.md §14.4)
+CW_SOURCES = ("estimate", "original")
+
+
+# ---------------------------------------------------------------------------------------
+# settings
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WkiSettings:
+    """Step size and covariances of the WKI filter (defaults: spec tawe.md §11).
+
+    Attributes:
+        dt: filter step [s] (= control period, 1/250 s).
+        integral_weights: ``pp(1:3)``, weights of the κ_int pseudo-measurement rows
+            (0 switches that row off).
+        initial_covariance: ``P₀ = p0 I₁₇``.
+        input_noise: ``Q = q I₇``, covariance of the input (measurement) noise entering the
+            prediction through ``F_v``.
+        observation_input_noise: ``R = r I₇``, the same input noise entering the
+            observation through ``H_w``.
+        process_base: ``Q_b`` diagonal for the displacements, angles and integrals.
+        process_base_parameters: ``Q_b`` diagonal for quat0 and c_w (entries 1–5).
+        observation_base: ``R_b`` diagonal for rows 1–5.
+        observation_base_integral: ``R_b`` diagonal for the κ_int rows 6–8.
+    """
+
+    dt: float = 1.0 / 250.0
+    integral_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    initial_covariance: float = 1e-6
+    input_noise: float = 1e-6
+    observation_input_noise: float = 1e-6
+    process_base: float = 1e-10
+    process_base_parameters: float = 1e-8
+    observation_base: float = 1e-6
+    observation_base_integral: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"WKI settings: dt must be a positive number of seconds, got {self.dt}")
+        if len(self.integral_weights) != 3 or not all(
+            math.isfinite(w) for w in self.integral_weights
+        ):
+            raise ConfigError(
+                f"WKI settings: integral_weights must be 3 finite numbers, got {self.integral_weights}"
+            )
+        for name in (
+            "initial_covariance", "input_noise", "observation_input_noise", "process_base",
+            "process_base_parameters", "observation_base", "observation_base_integral",
+        ):  # fmt: skip
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"WKI settings: {name} must be a positive variance, got {value}")
+
+    # the matrices of spec §11
+    def P0(self) -> np.ndarray:
+        return self.initial_covariance * np.eye(STATE_SIZE)
+
+    def Q(self) -> np.ndarray:
+        return self.input_noise * np.eye(INPUT_SIZE)
+
+    def R(self) -> np.ndarray:
+        return self.observation_input_noise * np.eye(INPUT_SIZE)
+
+    def Q_b(self) -> np.ndarray:
+        diag = np.full(STATE_SIZE, self.process_base)
+        diag[:5] = self.process_base_parameters
+        return np.diag(diag)
+
+    def R_b(self) -> np.ndarray:
+        diag = np.full(OBSERVATION_SIZE, self.observation_base)
+        diag[5:] = self.observation_base_integral
+        return np.diag(diag)
+
+
+def initial_state() -> np.ndarray:
+    """The spec's x₀: identity alignment, c_w = 0, zero displacements, angles, integrals."""
+    x0 = np.zeros(STATE_SIZE)
+    x0[0] = 1.0
+    return x0
+
+
+# ---------------------------------------------------------------------------------------
+# model functions (batched over rows; analytic so that complex-step differentiation works)
+# ---------------------------------------------------------------------------------------
+def _split(xu: np.ndarray):
+    if xu.ndim != 2:
+        xu = np.atleast_2d(xu)
+    x = xu[:, :STATE_SIZE]
+    u = xu[:, STATE_SIZE:]
+    return x, u
+
+
+def predict_state(xu: np.ndarray, dt: float) -> np.ndarray:
+    """Prior state ``x⁻ = f(x, u)`` for rows ``xu = [x (17), u (7)]`` → ``[B, 17]``."""
+    x, u = _split(xu)
+    quat0 = quat_normalize(x[:, QUAT0])
+    q_meas = quat_normalize(u[:, _QMEAS])
+    kappa = quat_to_ypr(quat_mul(quat_conj(quat0), q_meas))
+    out = x.copy()
+    out[:, KAPPA] = kappa
+    out[:, KAPPA_INT] = x[:, KAPPA_INT] + dt * kappa
+    return out
+
+
+def observe(xu: np.ndarray, integral_weights: np.ndarray) -> np.ndarray:
+    """Observation ``y(x, u)`` (true value 0) for rows ``xu = [x (17), u (7)]`` → ``[B, 8]``."""
+    x, u = _split(xu)
+    kappa = x[:, KAPPA]
+    quat0 = x[:, QUAT0]
+    quat_kappa = ypr_to_quat(kappa)
+    rows = np.empty((x.shape[0], OBSERVATION_SIZE), dtype=x.dtype)
+    rows[:, 0] = _wrist_constraint_from_quat(quat_kappa, kappa, x[:, CW])
+    # R(quat0) R(κ) = R(quat0 ⊗ quat(κ))
+    rotation = quat_to_mat(quat_mul(quat_normalize(quat0), quat_kappa))
+    rows[:, 1:4] = x[:, DD0] + (rotation @ x[:, DD1, None])[:, :, 0] - u[:, _DMEAS]
+    rows[:, 4] = np.sum(quat0 * quat0, axis=-1) - 1.0
+    rows[:, 5:8] = integral_weights * x[:, KAPPA_INT]
+    return rows
+
+
+def _wrist_constraint_from_quat(quat_kappa, kappa, c_w):
+    return -quat_kappa[..., 2] + c_w * np.sin(0.5 * kappa[..., 0]) * np.sin(0.5 * kappa[..., 2])
+
+
+def wrist_constraint(kappa: np.ndarray, c_w) -> np.ndarray:
+    """WKI wrist model ``r_w = −Q_y(quat(κ)) + c_w sin(κ1/2) sin(κ3/2)`` (0 on the model).
+
+    ``kappa = [..., (FE, SP, RUD)]`` [rad]. The y-component of the YPR quaternion is
+    ``cos(κ1/2) sin(κ2/2) cos(κ3/2) + sin(κ1/2) cos(κ2/2) sin(κ3/2)``.
+    """
+    kappa = np.asarray(kappa)
+    return _wrist_constraint_from_quat(ypr_to_quat(kappa), kappa, c_w)
+
+
+def wrist_constraint_gradient(q_wrist: np.ndarray, c_w: float) -> np.ndarray:
+    """``∂r_w/∂[q_RUD, q_FE, q_SP]`` at ``q_wrist = [q_RUD, q_FE, q_SP]`` [rad] (controller
+    coordinate order, spec §2.1), for the controller's constraint row 7 (spec §11).
+
+    Computed analytically from :func:`wrist_constraint` (half-angle products).
+    """
+    q_rud, q_fe, q_sp = (float(v) for v in q_wrist)
+    c1, s1 = math.cos(0.5 * q_fe), math.sin(0.5 * q_fe)
+    c2, s2 = math.cos(0.5 * q_sp), math.sin(0.5 * q_sp)
+    c3, s3 = math.cos(0.5 * q_rud), math.sin(0.5 * q_rud)
+    # Q_y = c1 s2 c3 + s1 c2 s3; d(cos(a/2))/da = -sin/2, d(sin(a/2))/da = cos/2
+    dqy_dfe = 0.5 * (-s1 * s2 * c3 + c1 * c2 * s3)
+    dqy_dsp = 0.5 * (c1 * c2 * c3 - s1 * s2 * s3)
+    dqy_drud = 0.5 * (-c1 * s2 * s3 + s1 * c2 * c3)
+    return np.array(
+        [
+            -dqy_drud + c_w * s1 * 0.5 * c3,
+            -dqy_dfe + c_w * 0.5 * c1 * s3,
+            -dqy_dsp,
+        ]
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# the filter
+# ---------------------------------------------------------------------------------------
+@dataclass
+class WkiSnapshot:
+    """Filter state that seeds a later run (spec §12.2: the 120-s runs start from the
+    EKF state at the end of the identification phase)."""
+
+    x: np.ndarray
+    P: np.ndarray
+    u: np.ndarray
+    steps: int
+
+
+class WristKinematicsEKF(ExtendedKalmanFilter):
+    """The WKI filter of spec tawe.md §11 on filterpy's ExtendedKalmanFilter.
+
+    Call :meth:`step` once per control tick with the IMU measurement
+    (:func:`imu_measurement`). ``x``/``P`` are the posterior after the last step.
+
+    Args:
+        settings: step size and covariances (default: the spec's).
+        x0: initial state (default :func:`initial_state`).
+    """
+
+    def __init__(self, settings: WkiSettings | None = None, x0: np.ndarray | None = None):
+        super().__init__(dim_x=STATE_SIZE, dim_z=OBSERVATION_SIZE)
+        self.settings = settings if settings is not None else WkiSettings()
+        s = self.settings
+        self._weights = np.asarray(s.integral_weights, dtype=float)
+        self._input_Q = s.Q()
+        self._input_R = s.R()
+        self._Q_b = s.Q_b()
+        self._R_b = s.R_b()
+        self._zero_z = np.zeros(OBSERVATION_SIZE)
+        self._x_predicted: np.ndarray | None = None
+        self.reset(x0)
+
+    # -- state handling -------------------------------------------------------------
+    def reset(self, x0: np.ndarray | None = None, P0: np.ndarray | None = None) -> None:
+        """Back to the initial state (spec: x₀, u₀ = [1,0,0,0,0,0,0], P₀)."""
+        x = initial_state() if x0 is None else np.array(x0, dtype=float).reshape(-1)
+        if x.shape != (STATE_SIZE,) or not np.all(np.isfinite(x)):
+            raise ConfigError(f"WKI: initial state must be {STATE_SIZE} finite numbers, got shape {x.shape}")
+        if np.dot(x[QUAT0], x[QUAT0]) <= 0:
+            raise ConfigError("WKI: the initial alignment quaternion x0[0:4] must be non-zero")
+        P = self.settings.P0() if P0 is None else np.array(P0, dtype=float)
+        if P.shape != (STATE_SIZE, STATE_SIZE):
+            raise ConfigError(f"WKI: initial covariance must be {STATE_SIZE}x{STATE_SIZE}, got {P.shape}")
+        self.x = x
+        self.P = P
+        self.u = np.array([1.0, 0, 0, 0, 0, 0, 0])
+        self.steps = 0
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+
+    def snapshot(self) -> WkiSnapshot:
+        """A copy of the filter state."""
+        return WkiSnapshot(self.x.copy(), self.P.copy(), self.u.copy(), self.steps)
+
+    def restore(self, snap: WkiSnapshot) -> None:
+        """Continue from a :meth:`snapshot`."""
+        self.x, self.P, self.u, self.steps = snap.x.copy(), snap.P.copy(), snap.u.copy(), snap.steps
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+
+    # -- model derivatives ----------------------------------------------------------
+    def prediction_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """``(x⁻, F, F_v)`` at state ``x`` and input ``u`` (complex step)."""
+        dt = self.settings.dt
+        value, jac = complex_step_jacobian(lambda b: predict_state(b, dt), np.concatenate((x, u)))
+        return value, jac[:, :STATE_SIZE], jac[:, STATE_SIZE:]
+
+    def observation_jacobians(self, x: np.ndarray, u: np.ndarray):
+        """``(y, H, H_w)`` at state ``x`` and input ``u`` (complex step)."""
+        value, jac = complex_step_jacobian(
+            lambda b: observe(b, self._weights), np.concatenate((x, u))
+        )
+        return value, jac[:, :STATE_SIZE], jac[:, STATE_SIZE:]
+
+    # -- filterpy hooks ---------------------------------------------------------------
+    def predict_x(self, u=0) -> None:
+        """The nonlinear prediction (computed with the Jacobians in :meth:`step`)."""
+        self.x = self._x_predicted
+
+    # -- one filter step ----------------------------------------------------------------
+    def step(self, q_meas: np.ndarray, d_meas: np.ndarray) -> np.ndarray:
+        """Advance one step with the IMU measurement.
+
+        Args:
+            q_meas: ``[4]`` orientation of IMU2 relative to IMU1 (w first, unit).
+            d_meas: ``[3]`` IMU2 position relative to IMU1, in IMU1 axes [m].
+
+        Returns:
+            the posterior state (a view of ``self.x``; copy it to keep it).
+        """
+        u = np.empty(INPUT_SIZE)
+        u[_QMEAS] = q_meas
+        u[_DMEAS] = d_meas
+        if not np.all(np.isfinite(u)):
+            raise ConfigError(f"WKI: non-finite IMU measurement at filter step {self.steps}: {u}")
+        self.u = u
+        # prediction: Jacobians at the previous posterior and the current input
+        self._x_predicted, F, F_v = self.prediction_jacobians(self.x, u)
+        self.F = F
+        self.Q = F_v @ self._input_Q @ F_v.T + self._Q_b
+        self.predict()
+        # observation at the prior
+        y, H, H_w = self.observation_jacobians(self.x, u)
+        R = H_w @ self._input_R @ H_w.T + self._R_b
+        # the observation's true value is 0: z = 0, residual 0 - y  ->  x = x⁻ - K y(x⁻)
+        self.update(self._zero_z, HJacobian=lambda _x: H, Hx=lambda _x: y, R=R)
+        # post-processing: quat0 back onto the unit sphere
+        self.x[QUAT0] /= math.sqrt(float(np.dot(self.x[QUAT0], self.x[QUAT0])))
+        self.x_post = self.x.copy()
+        self.steps += 1
+        return self.x
+
+
+# ---------------------------------------------------------------------------------------
+# measurements and the controller-side map
+# ---------------------------------------------------------------------------------------
+def imu_measurement(
+    imu1_pos: np.ndarray,
+    imu1_quat: np.ndarray,
+    imu2_pos: np.ndarray,
+    imu2_quat: np.ndarray,
+    position_noise: np.ndarray | None = None,
+    angle_noise: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The EKF input from two IMU poses (spec §11).
+
+    ``d_meas = R_1ᵀ (p_2 − p_1) + n_d`` and ``Q_meas = quat( YPR(conj(Q_1) ⊗ Q_2) + n_θ )``.
+
+    Args:
+        imu1_pos, imu1_quat: world pose of IMU1 (m; w-first unit quaternion).
+        imu2_pos, imu2_quat: world pose of IMU2.
+        position_noise: ``n_d`` [m] (3), in IMU1 axes; None = none.
+        angle_noise: ``n_θ`` [rad] (3), added to the YPR triple; None = none.
+
+    Returns:
+        ``(Q_meas [4], d_meas [3])``.
+    """
+    conj1 = np.empty(4)
+    mujoco.mju_negQuat(conj1, np.asarray(imu1_quat, dtype=float))
+    relative = np.empty(4)
+    mujoco.mju_mulQuat(relative, conj1, np.asarray(imu2_quat, dtype=float))
+    d_meas = np.empty(3)
+    mujoco.mju_rotVecQuat(d_meas, np.asarray(imu2_pos, float) - np.asarray(imu1_pos, float), conj1)
+    if position_noise is not None:
+        d_meas += position_noise
+    if angle_noise is None:
+        mujoco.mju_normalize4(relative)
+        return relative, d_meas
+    ypr = quat_to_ypr(relative) + angle_noise
+    q_meas = np.empty(4)
+    # 'XYZ' (extrinsic x, y, z) = R_z(v3) R_y(v2) R_x(v1), the spec's YPR
+    mujoco.mju_euler2Quat(q_meas, ypr, "XYZ")
+    return q_meas, d_meas
+
+
+@dataclass
+class WristEstimate:
+    """What the controller takes from the EKF on one tick (spec §10, §11).
+
+    Attributes:
+        q_wrist: ``[q_RUD, q_FE, q_SP] = [κ3, κ1, κ2]`` [rad].
+        qd_wrist: ``[q̇_RUD, q̇_FE, q̇_SP]`` [rad/s] from the IMU2 gyro through the z-y-x
+            Euler-rate map at the estimated angles.
+        l11: wrist-centre translation from IMU1, in IMU1 axes [m] (= dd0; param idx 7–9).
+        l12: IMU2 translation from the wrist centre, in the rotated wrist frame [m]
+            (= dd1; idx 10–12).
+        wrist_base_ypr: YPR triple of quat0 [rad] (idx 27–29).
+        wrist_base_quat: quat0 (w first, unit).
+        c_w: coefficient for the controller's wrist constraint row (see ``cw_source``).
+        c_w_estimate: the EKF's estimate x[4], whatever ``cw_source`` says.
+    """
+
+    q_wrist: np.ndarray
+    qd_wrist: np.ndarray
+    l11: np.ndarray
+    l12: np.ndarray
+    wrist_base_ypr: np.ndarray
+    wrist_base_quat: np.ndarray
+    c_w: float
+    c_w_estimate: float
+    constraint_gradient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def controller_wrist_state(
+    x: np.ndarray,
+    gyro_imu2: np.ndarray,
+    cw_source: str = "estimate",
+    dt: float = 1.0 / 250.0,
+) -> WristEstimate:
+    """Controller state and kinematic parameters from the EKF posterior ``x``.
+
+    Args:
+        x: EKF state (17).
+        gyro_imu2: IMU2 angular velocity in its own frame, ``ω_b = R_5ᵀ ω_5`` [rad/s]
+            (MuJoCo's ``gyro`` sensor on the IMU2 site). The forearm is fixed, so this is
+            the wrist's body rate.
+        cw_source: "estimate" (default) uses the EKF's c_w; "original" uses ``dt``, as the
+            original passes the EKF step size instead (spec §14.4).
+        dt: EKF step size [s] (the value "original" uses).
+
+    Returns:
+        a :class:`WristEstimate` (with the constraint row gradient for that c_w).
+    """
+    if cw_source not in CW_SOURCES:
+        raise ConfigError(f"WKI: cw_source must be one of {CW_SOURCES}, got {cw_source!r}")
+    x = np.asarray(x, dtype=float)
+    kappa = x[KAPPA]
+    rates_ypr = euler_rate_matrix(kappa[0], kappa[1]) @ np.asarray(gyro_imu2, dtype=float)
+    quat0 = x[QUAT0] / math.sqrt(float(np.dot(x[QUAT0], x[QUAT0])))
+    q_wrist = np.array([kappa[2], kappa[0], kappa[1]])
+    c_w = float(x[CW]) if cw_source == "estimate" else float(dt)
+    return WristEstimate(
+        q_wrist=q_wrist,
+        qd_wrist=np.array([rates_ypr[2], rates_ypr[0], rates_ypr[1]]),
+        l11=x[DD0].copy(),
+        l12=x[DD1].copy(),
+        wrist_base_ypr=quat_to_ypr(quat0),
+        wrist_base_quat=quat0,
+        c_w=c_w,
+        c_w_estimate=float(x[CW]),
+        constraint_gradient=wrist_constraint_gradient(q_wrist, c_w),
+    )
