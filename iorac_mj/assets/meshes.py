@@ -274,6 +274,7 @@ def write_stl(path: str | os.PathLike, mesh: TriMesh, scale: float = 1.0, header
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; committed assets should be world-readable
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

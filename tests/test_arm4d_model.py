@@ -1,0 +1,484 @@
+"""The Arm4D MuJoCo plants (iorac_mj.robots.arm4d, assets/mjcf/arm4d*.xml).
+
+References, all independent of the code under test:
+* tests/fixtures/arm4d_dynamics.json: values computed with the original model functions
+  (GNU Octave; copied from ../shared/fixtures, see the spec arm4d.md §10);
+* the spec's equations of motion (§2–§4), written below in plain NumPy (rotations,
+  Jacobians and their exact time derivatives, M, Q_v, Q_g) with a classical RK4;
+* energy balance (kinetic + potential change = work of torques and damping).
+
+Parameter digits. The spec's §3 table rounds the link-3/4 tensors to 10 significant
+digits; the original values are CAD values / 4 with one more digit. The fixture resolves
+them (θ* in the file and M give I3xx, I3zz, I4xx, I4zz, and the products I3xy, I4xy
+below): with ORIGINAL_DIGITS the spec's equations reproduce the fixture's M, q̈, Q_v and
+Q_g to ~3e-14. With the rounded set (arm4d_params.TRUE as of this writing) the fixture is
+matched only to ~3e-10 in M and ~5e-9 in q̈, which is what the looser checks allow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from iorac_mj.assets import arm4d_meshes, meshes
+from iorac_mj.errors import ConfigError
+from iorac_mj.paths import STL_DIR
+from iorac_mj.robots import arm4d
+
+FIXTURE = Path(__file__).parent / "fixtures" / "arm4d_dynamics.json"
+STATES = json.loads(FIXTURE.read_text())["states"]
+G = 9.81
+DAMPING = 0.01
+H = 0.002
+
+_L3, _L4 = arm4d.TRUE.links[2], arm4d.TRUE.links[3]
+ORIGINAL_DIGITS = dataclasses.replace(
+    arm4d.TRUE,
+    name="original_digits",
+    links=(
+        arm4d.TRUE.links[0],
+        arm4d.TRUE.links[1],
+        arm4d.LinkInertial(_L3.mass, _L3.com, (0.39180443475, 0.1119650765, 0.45863260575,
+                                               -0.11406219125, 0.00142785825, -0.00287228875)),
+        arm4d.LinkInertial(_L4.mass, _L4.com, (0.90260592625, 0.1809988955, 1.06158597875,
+                                               0.32750457525, -0.00365561925, -0.00573813925)),
+    ),
+)
+
+
+# ---------------------------------------------------------------------------------------
+# The spec's equations (§2–§4) in NumPy
+# ---------------------------------------------------------------------------------------
+def _rot(axis, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]], float)
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+_P = [np.array([0.025, 0.075 + 0.025 * math.sqrt(3), 0.0]), np.array([-0.25, 0.325, 0.0]),
+      np.array([0.075, 0.16, 0.0]), np.array([-0.075, 0.21, 0.0])]
+_F = [_rot([0, 0, 1], -math.pi / 6), np.eye(3), np.eye(3), np.eye(3)]
+_AXIS = [np.array(a, float) for a in ([0, 1, 0], [1, 0, 0], [0, 1, 0], [1, 0, 0])]
+
+
+def spec_kinematics(q):
+    """Frame rotations R_k, origins o_k, world joint axes a_k (spec §2)."""
+    rot, origin = np.eye(3), np.zeros(3)
+    rots, origins, axes = [], [], []
+    for k in range(4):
+        origin = origin + rot @ _P[k]
+        rot = rot @ _F[k] @ _rot(_AXIS[k], q[k])
+        rots.append(rot), origins.append(origin), axes.append(rot @ _AXIS[k])
+    return rots, origins, axes
+
+
+def _point_jacobian(k, point, origins, axes, omegas, qd):
+    """Linear Jacobian of a world point fixed in frame k and its exact time derivative."""
+    jac, jac_dot = np.zeros((3, 4)), np.zeros((3, 4))
+    v_point = sum(np.cross(axes[j], point - origins[j]) * qd[j] for j in range(k + 1))
+    for j in range(k + 1):
+        v_origin = sum((np.cross(axes[i], origins[j] - origins[i]) * qd[i] for i in range(j)), np.zeros(3))
+        jac[:, j] = np.cross(axes[j], point - origins[j])
+        jac_dot[:, j] = np.cross(np.cross(omegas[j], axes[j]), point - origins[j]) + np.cross(axes[j], v_point - v_origin)
+    return jac, jac_dot
+
+
+def spec_dynamics(q, qd, u, params, *, rigid: bool = False, gravity_q=None):
+    """M, Q_v, Q_g, q̈ of spec §4 (``rigid``: mass and tensor at the COM instead).
+
+    ``gravity_q`` evaluates Q_g at another configuration (to build a frozen-gravity step).
+    """
+    rots, origins, axes = spec_kinematics(q)
+    omegas = list(np.cumsum([axes[k] * qd[k] for k in range(4)], axis=0))
+    m_mat, q_v, q_g = np.zeros((4, 4)), np.zeros(4), np.zeros(4)
+    for k, link in enumerate(params.links):
+        com = origins[k] + rots[k] @ np.array(link.com)
+        j_v, j_v_dot = _point_jacobian(k, com if rigid else origins[k], origins, axes, omegas, qd)
+        j_w, j_w_dot = np.zeros((3, 4)), np.zeros((3, 4))
+        for j in range(k + 1):
+            j_w[:, j], j_w_dot[:, j] = axes[j], np.cross(omegas[j], axes[j])
+        inertia_w = rots[k] @ link.tensor() @ rots[k].T
+        w = j_w @ qd
+        m_mat += link.mass * j_v.T @ j_v + j_w.T @ inertia_w @ j_w
+        q_v -= link.mass * j_v.T @ (j_v_dot @ qd) + j_w.T @ (inertia_w @ (j_w_dot @ qd) + np.cross(w, inertia_w @ w))
+    rots_g, origins_g, axes_g = spec_kinematics(q if gravity_q is None else gravity_q)
+    for k, link in enumerate(params.links):
+        com = origins_g[k] + rots_g[k] @ np.array(link.com)
+        j_c, _ = _point_jacobian(k, com, origins_g, axes_g, [np.zeros(3)] * 4, np.zeros(4))
+        q_g += j_c.T @ np.array([0.0, 0.0, -link.mass * G])
+    qdd = np.linalg.solve(m_mat, q_v + q_g - DAMPING * qd + u)
+    return m_mat, q_v, q_g, qdd
+
+
+def spec_rk4_step(q, qd, u, params, *, rigid=False, frozen_gravity=False):
+    """Classical RK4 over h with u held; gravity re-evaluated at every stage unless frozen."""
+    def f(qq, vv):
+        return vv, spec_dynamics(qq, vv, u, params, rigid=rigid, gravity_q=q if frozen_gravity else None)[3]
+
+    k1 = f(q, qd)
+    k2 = f(q + H / 2 * k1[0], qd + H / 2 * k1[1])
+    k3 = f(q + H / 2 * k2[0], qd + H / 2 * k2[1])
+    k4 = f(q + H * k3[0], qd + H * k3[1])
+    return (q + H / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+            qd + H / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
+
+
+def _state(sample):
+    return (np.array(sample["q"]), np.array(sample["qd"]), np.array(sample["u"]))
+
+
+def _forward(model, q, qd, u):
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:], data.ctrl[:] = q, qd, u
+    mujoco.mj_forward(model, data)
+    full = np.zeros((4, 4))
+    mujoco.mj_fullM(model, data, full)
+    return data, full
+
+
+@pytest.fixture(scope="module")
+def original():
+    return arm4d.load("original")
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    return arm4d.load("rigid")
+
+
+# ---------------------------------------------------------------------------------------
+# The original plant against the fixture and the spec's equations
+# ---------------------------------------------------------------------------------------
+def test_spec_equations_in_this_file_reproduce_the_fixture():
+    """Validates the NumPy reference itself (original digits: ~3e-14 reached)."""
+    for s in STATES:
+        q, qd, u = _state(s)
+        m_mat, q_v, q_g, qdd = spec_dynamics(q, qd, u, ORIGINAL_DIGITS)
+        np.testing.assert_allclose(m_mat, s["M"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(q_v, s["velocity_gf"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(q_g, s["gravity_gf"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(qdd, s["qdd"], rtol=0, atol=1e-12)
+
+
+def test_original_plant_matches_fixture_mass_matrix_and_acceleration():
+    """With the original digits loaded through load(params=...): 1e-10 (reached ~2e-13);
+    with TRUE: the rounding bound of its 10-digit tensors."""
+    exact = arm4d.load("original", ORIGINAL_DIGITS)
+    rounded = arm4d.load("original", arm4d.TRUE)
+    for s in STATES:
+        q, qd, u = _state(s)
+        data, m_mat = _forward(exact, q, qd, u)
+        np.testing.assert_allclose(m_mat, s["M"], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(data.qacc, s["qdd"], rtol=0, atol=1e-10)
+        # the physical generalized force: damping + weight at the COMs (gravcomp, in
+        # qfrc_passive) minus bias (velocity products + the reversed weight of the masses)
+        np.testing.assert_allclose(
+            data.qfrc_passive - data.qfrc_bias,
+            np.array(s["velocity_gf"]) + s["gravity_gf"] - DAMPING * qd, rtol=0, atol=1e-10,
+        )
+        data, m_mat = _forward(rounded, q, qd, u)
+        np.testing.assert_allclose(m_mat, s["M"], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(data.qacc, s["qdd"], rtol=1e-8, atol=1e-8)
+
+
+def test_original_plant_equals_the_spec_equations(original):
+    """Same parameters on both sides: mj_fullM vs M, qacc vs q̈ to 1e-10 (reached ~1e-13,
+    the 1e-14 kg weight bodies add < 1e-14 to M)."""
+    for s in STATES:
+        q, qd, u = _state(s)
+        m_ref, _, _, qdd_ref = spec_dynamics(q, qd, u, arm4d.TRUE)
+        data, m_mat = _forward(original, q, qd, u)
+        np.testing.assert_allclose(m_mat, m_ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(data.qacc, qdd_ref, rtol=0, atol=1e-10)
+
+
+def test_one_mj_step_is_rk4_with_gravity_reevaluated_at_every_stage(original):
+    """mj_step vs the spec's RK4 to 1e-10 (reached ~1e-15). The same step with the weight
+    frozen at the start of the step differs by up to ~1e-4: the check can tell them apart."""
+    worst_frozen = 0.0
+    for s in STATES:
+        q, qd, u = _state(s)
+        data, _ = _forward(original, q, qd, u)
+        mujoco.mj_step(original, data)
+        q1, qd1 = spec_rk4_step(q, qd, u, arm4d.TRUE)
+        np.testing.assert_allclose(data.qpos, q1, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(data.qvel, qd1, rtol=0, atol=1e-10)
+        _, qd_frozen = spec_rk4_step(q, qd, u, arm4d.TRUE, frozen_gravity=True)
+        worst_frozen = max(worst_frozen, np.abs(data.qvel - qd_frozen).max())
+    assert worst_frozen > 1e-6
+
+
+def test_world_positions_and_rotations_match_fixture(original):
+    """Joint origins, COMs, end point, tetrahedron vertices (sites) and link rotations:
+    1e-12 (pure kinematics; the fixture's geometry has all its digits)."""
+    data = mujoco.MjData(original)
+    for s in STATES:
+        data.qpos[:] = s["q"]
+        mujoco.mj_kinematics(original, data)
+        for k, name in enumerate(arm4d.LINK_NAMES):
+            np.testing.assert_allclose(data.body(name).xpos, s["joint_pos"][k], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(data.body(name).xmat.reshape(3, 3), s["R_link"][k], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(data.site(f"com{k + 1}").xpos, s["com_pos"][k], rtol=0, atol=1e-12)
+            # the weight body carrying the link's weight sits on the COM too
+            np.testing.assert_allclose(data.body(f"{name}_weight").xpos, s["com_pos"][k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(data.site("end").xpos, s["end_pos"], rtol=0, atol=1e-12)
+        for link in (3, 4):
+            for i in range(4):
+                np.testing.assert_allclose(
+                    data.site(f"tet{link}_{i + 1}").xpos, s[f"tet{link}_pos"][i], rtol=0, atol=1e-12
+                )
+
+
+def test_plain_xml_equals_the_loader_with_true_parameters(original):
+    """arm4d.xml opened directly is the same plant as load() (the file holds TRUE)."""
+    plain = mujoco.MjModel.from_xml_path(str(arm4d.MODEL_FILES["original"]))
+    for s in STATES[:5]:
+        q, qd, u = _state(s)
+        d1, m1 = _forward(plain, q, qd, u)
+        d2, m2 = _forward(original, q, qd, u)
+        np.testing.assert_allclose(m1, m2, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(d1.qacc, d2.qacc, rtol=0, atol=1e-11)
+
+
+def test_loader_writes_other_parameter_sets(original):
+    """A heavier link 2 (mass x2, COM moved) must change M and gravity like the equations say."""
+    link2 = arm4d.TRUE.links[1]
+    heavy = dataclasses.replace(
+        arm4d.TRUE, name="heavy",
+        links=(arm4d.TRUE.links[0], arm4d.LinkInertial(2 * link2.mass, (0.05, 0.1, 0.0), link2.inertia),
+               arm4d.TRUE.links[2], arm4d.TRUE.links[3]),
+    )
+    model = arm4d.load("original", heavy)
+    for s in STATES[:5]:
+        q, qd, u = _state(s)
+        m_ref, _, _, qdd_ref = spec_dynamics(q, qd, u, heavy)
+        data, m_mat = _forward(model, q, qd, u)
+        np.testing.assert_allclose(m_mat, m_ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(data.qacc, qdd_ref, rtol=0, atol=1e-10)
+
+
+# ---------------------------------------------------------------------------------------
+# The rigid plant
+# ---------------------------------------------------------------------------------------
+def test_rigid_plant_is_the_rigid_body_equations_and_spd(rigid):
+    for s in STATES:
+        q, qd, u = _state(s)
+        m_ref, _, _, qdd_ref = spec_dynamics(q, qd, u, arm4d.TRUE, rigid=True)
+        data, m_mat = _forward(rigid, q, qd, u)
+        np.testing.assert_allclose(m_mat, m_mat.T, rtol=0, atol=1e-14)
+        assert np.linalg.eigvalsh(m_mat)[0] > 0
+        np.testing.assert_allclose(m_mat, m_ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(data.qacc, qdd_ref, rtol=0, atol=1e-10)
+
+
+def test_rigid_and_original_mass_matrices_differ_at_q0(original, rigid):
+    """M(1,1) at q0: 9.2473 (original) vs 10.9414 kg m^2 (rigid), from the equations."""
+    m_orig = arm4d.mass_matrix(original, arm4d.Q_INIT)
+    m_rigid = arm4d.mass_matrix(rigid, arm4d.Q_INIT)
+    zero = np.zeros(4)
+    np.testing.assert_allclose(m_orig, spec_dynamics(arm4d.Q_INIT, zero, zero, arm4d.TRUE)[0], atol=1e-12)
+    np.testing.assert_allclose(m_rigid, spec_dynamics(arm4d.Q_INIT, zero, zero, arm4d.TRUE, rigid=True)[0], atol=1e-12)
+    assert m_rigid[0, 0] - m_orig[0, 0] == pytest.approx(1.69409444, abs=1e-8)
+
+
+@pytest.mark.parametrize("plant", arm4d.PLANTS)
+def test_energy_balance_over_one_second(plant):
+    """ΔKE + ΔPE = work of the torques + work of the damping over 1 s of RK4, to 1e-6
+    relative (reached ~1e-8). PE = Σ m_k g z(c_k): the weight acts at the COMs in both
+    plants. Torques are held for two steps (250 Hz), so their work is exactly
+    Σ u·Δq; the damping power is smooth over each pair of steps (Simpson)."""
+    model = arm4d.load(plant)
+    data = mujoco.MjData(model)
+    data.qpos[:] = arm4d.Q_INIT
+    mujoco.mj_forward(model, data)
+    masses = [link.mass for link in arm4d.TRUE.links]
+    full = np.zeros((4, 4))
+
+    def energy():
+        mujoco.mj_fullM(model, data, full)
+        potential = G * sum(m * data.site(f"com{k + 1}").xpos[2] for k, m in enumerate(masses))
+        return 0.5 * data.qvel @ full @ data.qvel, potential
+
+    kinetic0, potential0 = energy()
+    work_u = work_c = 0.0
+    rng = np.random.default_rng(7)
+    for _ in range(250):
+        u = rng.uniform(-5, 5, 4)
+        data.ctrl[:] = u
+        q_start, p0 = data.qpos.copy(), data.qvel @ data.qvel
+        mujoco.mj_step(model, data)
+        p1 = data.qvel @ data.qvel
+        mujoco.mj_step(model, data)
+        p2 = data.qvel @ data.qvel
+        work_u += u @ (data.qpos - q_start)
+        work_c -= DAMPING * (2 * H) / 6 * (p0 + 4 * p1 + p2)
+    kinetic1, potential1 = energy()
+    assert data.time == pytest.approx(1.0)
+    change = (kinetic1 - kinetic0) + (potential1 - potential0)
+    assert abs(potential1 - potential0) > 1.0  # the arm really moved
+    scale = abs(change) + abs(work_u) + abs(work_c)
+    assert abs(change - work_u - work_c) <= 1e-6 * scale
+
+
+# ---------------------------------------------------------------------------------------
+# Meshes
+# ---------------------------------------------------------------------------------------
+def _mesh_bounds_in_body_frame(model, data, geom_name):
+    geom = model.geom(geom_name)
+    mesh_id = int(geom.dataid[0])
+    start, count = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
+    verts = model.mesh_vert[start:start + count]
+    world = data.geom(geom_name).xpos + verts @ data.geom(geom_name).xmat.reshape(3, 3).T
+    body = int(geom.bodyid[0])
+    local = (world - data.xpos[body]) @ data.xmat[body].reshape(3, 3)
+    return np.vstack([local.min(axis=0), local.max(axis=0)])
+
+
+_GEOMS = {"arm4d_base": "base_visual", "arm4d_link1": "link1_visual", "arm4d_link2": "link2_visual",
+          "arm4d_link3": "link3_visual", "arm4d_link4": "link4_visual"}
+
+
+def test_generated_meshes_are_watertight_with_link_extents():
+    built = arm4d_meshes.build()
+    assert set(built) == set(_GEOMS)
+    for name, mesh in built.items():
+        assert meshes.is_watertight(mesh), name
+        assert mesh.signed_volume() > 0, name
+        np.testing.assert_allclose(mesh.bounds(), arm4d_meshes.extents(name), rtol=0, atol=1e-12)
+        # the committed file is what the generator writes
+        committed = meshes.read_stl(STL_DIR / f"{name}.stl")
+        assert meshes.is_watertight(committed), name
+        np.testing.assert_allclose(committed.bounds(), mesh.bounds(), rtol=0, atol=1e-7)
+
+
+def test_model_places_generated_meshes_in_the_body_frames(original):
+    data = mujoco.MjData(original)
+    data.qpos[:] = arm4d.Q_INIT
+    mujoco.mj_kinematics(original, data)
+    for name, geom in _GEOMS.items():
+        np.testing.assert_allclose(
+            _mesh_bounds_in_body_frame(original, data, geom), arm4d_meshes.extents(name), rtol=0, atol=1e-6
+        )
+        assert original.geom(geom).contype[0] == 0 and original.geom(geom).conaffinity[0] == 0
+    # meshes carry no mass: body masses are the parameters (plus the 1e-14 kg weight bodies)
+    for k, name in enumerate(arm4d.LINK_NAMES):
+        assert original.body(name).mass[0] == arm4d.TRUE.links[k].mass
+
+
+def _write_fake_cad(folder: Path) -> dict[str, np.ndarray]:
+    """Boxes in millimetres spanning the spec §9 CAD extents."""
+    bounds = {}
+    for asset, filename in arm4d.CAD_MESH_FILES.items():
+        lo, hi = (np.array(v) for v in arm4d_meshes.CAD_EXTENTS_MM[asset])
+        meshes.write_stl(folder / filename, meshes.box(hi - lo, (lo + hi) / 2))
+        bounds[asset] = np.vstack([lo, hi]) * arm4d.CAD_SCALE
+    return bounds
+
+
+@pytest.mark.parametrize("via_environment", [False, True])
+def test_cad_meshes_replace_the_generated_ones(tmp_path, monkeypatch, via_environment):
+    bounds = _write_fake_cad(tmp_path)
+    if via_environment:
+        monkeypatch.setenv("IORAC_MJ_CAD_MESHES", str(tmp_path))
+        model = arm4d.load("rigid")
+    else:
+        monkeypatch.delenv("IORAC_MJ_CAD_MESHES", raising=False)
+        model = arm4d.load("rigid", cad_meshes=tmp_path)
+    data = mujoco.MjData(model)
+    data.qpos[:] = arm4d.Q_INIT
+    mujoco.mj_kinematics(model, data)
+    for asset, geom in _GEOMS.items():
+        assert model.mesh_vertnum[int(model.geom(geom).dataid[0])] == 8  # the fake boxes, not ours
+        np.testing.assert_allclose(_mesh_bounds_in_body_frame(model, data, geom), bounds[asset], rtol=0, atol=1e-6)
+    # the dynamics do not depend on the meshes
+    m_mat = arm4d.mass_matrix(model, arm4d.Q_INIT)
+    np.testing.assert_allclose(m_mat, spec_dynamics(arm4d.Q_INIT, np.zeros(4), np.zeros(4), arm4d.TRUE, rigid=True)[0],
+                               atol=1e-12)
+
+
+def test_missing_cad_file_is_a_one_line_error(tmp_path, monkeypatch):
+    monkeypatch.delenv("IORAC_MJ_CAD_MESHES", raising=False)
+    _write_fake_cad(tmp_path)
+    (tmp_path / "arm4DLink3.STL").unlink()
+    with pytest.raises(ConfigError, match="arm4DLink3.STL") as info:
+        arm4d.load(cad_meshes=tmp_path)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="does not exist"):
+        arm4d.load(cad_meshes=tmp_path / "nowhere")
+
+
+# ---------------------------------------------------------------------------------------
+# Bad input
+# ---------------------------------------------------------------------------------------
+def _with_link(k: int, **changes) -> arm4d.Arm4DParameters:
+    links = list(arm4d.TRUE.links)
+    links[k] = dataclasses.replace(links[k], **changes)
+    return dataclasses.replace(arm4d.TRUE, links=tuple(links))
+
+
+@pytest.mark.parametrize(
+    "params, field",
+    [
+        (_with_link(1, mass=0.0), r"link2\.mass"),
+        (_with_link(0, mass=-3.0), r"link1\.mass"),
+        (_with_link(2, inertia=(0.1, 0.1, 0.5, 0.0, 0.0, 0.0)), r"link3\.inertia.*triangle"),
+        (_with_link(3, com=(0.0, float("nan"), 0.0)), r"link4\.com"),
+        (_with_link(3, inertia=(0.1, 0.1, 0.1, 0.0, 0.0)), r"link4\.inertia.*expected 6"),
+        (_with_link(0, com=(0.0, 0.1)), r"link1\.com.*expected 3"),
+    ],
+)
+def test_bad_parameters_raise_a_config_error_naming_the_field(params, field):
+    with pytest.raises(ConfigError, match=field) as info:
+        arm4d.load("original", params)
+    assert "\n" not in str(info.value)
+
+
+def test_unknown_plant_and_wrong_parameter_type():
+    with pytest.raises(ConfigError, match="plant"):
+        arm4d.load("flexible")
+    with pytest.raises(ConfigError, match="params"):
+        arm4d.load("original", params={"mass": 1.0})
+
+
+# ---------------------------------------------------------------------------------------
+# Plant wrapper and scene
+# ---------------------------------------------------------------------------------------
+def test_plant_wrapper_resets_measures_applies_and_steps(original):
+    plant = arm4d.Arm4DPlant(original)
+    assert plant.n_inputs == 4 and tuple(plant.coordinate_names) == ("j1", "j2", "j3", "j4")
+    u = np.array([1.0, -2.0, 0.5, 0.25])
+    plant.apply(u)
+    plant.step()
+    plant.step()
+    q_ref, qd_ref = arm4d.Q_INIT.copy(), np.zeros(4)
+    for _ in range(2):
+        q_ref, qd_ref = spec_rk4_step(q_ref, qd_ref, u, arm4d.TRUE)
+    meas = plant.measure(0.004)
+    assert meas.t == 0.004
+    np.testing.assert_allclose(meas.q, q_ref, atol=1e-12)
+    np.testing.assert_allclose(meas.qd, qd_ref, atol=1e-12)
+    meas.q[:] = 0.0  # a copy: the plant is untouched
+    assert np.all(plant.data.qpos != 0.0)
+    plant.reset()
+    np.testing.assert_array_equal(plant.measure(0.0).q, arm4d.Q_INIT)
+    np.testing.assert_array_equal(plant.measure(0.0).qd, np.zeros(4))
+    assert plant.data.time == 0.0 and np.all(plant.data.ctrl == 0.0)
+
+
+@pytest.mark.parametrize("plant", arm4d.PLANTS)
+def test_scene_holds_the_same_plant_and_a_camera(plant):
+    robot = arm4d.load(plant)
+    scene = arm4d.load(plant, scene=True)
+    assert scene.camera("overview") is not None and scene.geom("floor") is not None
+    assert scene.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and scene.opt.timestep == H
+    np.testing.assert_array_equal(scene.opt.gravity, robot.opt.gravity)
+    for s in STATES[:3]:
+        q, qd, u = _state(s)
+        d_robot, _ = _forward(robot, q, qd, u)
+        d_scene, _ = _forward(scene, q, qd, u)
+        np.testing.assert_allclose(d_scene.qacc, d_robot.qacc, rtol=0, atol=1e-12)
