@@ -133,11 +133,20 @@ def _atomic(path: Path, write: Callable[[Path], None], suffix: str = "") -> Path
 
 
 def write_npz_atomic(path: str | os.PathLike, **arrays: Any) -> Path:
-    """``np.savez`` to a temporary name, then rename (bit-identical for identical input)."""
+    """An ``.npz`` (readable by ``np.load``) written to a temporary name, then renamed.
+
+    Unlike ``np.savez`` the zip entries carry a fixed timestamp, so identical arrays give
+    a bit-identical file (determinism checks compare bytes).
+    """
+    import zipfile
 
     def write(tmp: Path) -> None:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for key, value in arrays.items():
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.external_attr = 0o644 << 16
+                with zf.open(info, "w", force_zip64=True) as fh:
+                    np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
 
     return _atomic(Path(path), write)
 

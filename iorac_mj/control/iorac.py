@@ -236,8 +236,11 @@ class IORACController:
         else:
             u = np.linalg.solve(B, tau_model + tau_fb)
             u_fb = np.linalg.solve(B, tau_fb)
-        M = self.model.mass_matrix()
-        lyapunov = 0.5 * xi @ M @ xi + 0.5 * eps @ g.K3 @ eps
+        if hasattr(self.model, "mass_quadratic"):
+            kinetic = self.model.mass_quadratic(xi)
+        else:
+            kinetic = xi @ self.model.mass_matrix() @ xi
+        lyapunov = 0.5 * kinetic + 0.5 * eps @ g.K3 @ eps
         extras = {"xi": xi, "tracking_error": eps, "lyapunov": lyapunov}
         if g.adapt and len(self.theta):
             Phi = self.model.regressor(zeta, zeta_dot)

@@ -30,6 +30,7 @@ from iorac_mj.dynamics.chain import (
     BodyTerm,
     ChainDynamics,
     PointLoad,
+    cross_axis,
     inertial_regressor,
     tetrahedron_regressor,
 )
@@ -112,7 +113,21 @@ class AdaptiveChainModel:
         self.theta = np.zeros(len(self.layout))
         self._scatter = [np.array([i for i, (bb, _) in enumerate(self.layout) if bb == b]) for b in range(len(self.uncertain))]
         self._local = [np.array([j for (bb, j) in self.layout if bb == b]) for b in range(len(self.uncertain))]
-        self._load_z_idx = None
+        self._basis_flat = [np.array(s.inertia_basis).reshape(len(s.inertia_basis), 9) for s in self.uncertain]
+        self._rot_body = np.array(
+            [s.body_id if s.rotation_body_id is None else s.rotation_body_id for s in self.uncertain], dtype=int
+        )
+        bases = [np.array(s.inertia_basis) for s in self.uncertain]
+        self._batched = bool(self.uncertain) and all(
+            b.shape == bases[0].shape and np.array_equal(b, bases[0]) for b in bases
+        )
+        if self._batched:
+            self._basis = bases[0]
+            self._k = len(bases[0])
+            self._unc_points = np.array([self.chain._term_point[i] for i in self._unc_term], dtype=int)
+            self._unc_load_idx = np.array(self._unc_loads)
+            width = self._k + 4
+            self._flat_layout = np.array([b * width + j for b, j in self.layout], dtype=int)
 
     @property
     def nv(self) -> int:
@@ -127,7 +142,7 @@ class AdaptiveChainModel:
             local[self._local[b]] = theta[self._scatter[b]]
             k = len(spec.inertia_basis)
             m = local[0]
-            inertia = np.tensordot(local[1 : 1 + k], np.array(spec.inertia_basis), axes=1)
+            inertia = (local[1 : 1 + k] @ self._basis_flat[b]).reshape(3, 3)
             self.chain.set_term(self._unc_term[b], m, inertia)
             p = local[1 + k : 4 + k]
             self.chain.set_load_mass(self._unc_loads[b], np.array([p[0], p[1], p[2], m - p.sum()]))
@@ -158,20 +173,49 @@ class AdaptiveChainModel:
 
     def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """``M̂ ζ̇ + Ĉ ζ − Q̂_F − Q̂_U`` with the current parameters (generalized force)."""
-        return self.mass_matrix() @ zeta_dot + self.coriolis_matrix() @ zeta - self.generalized_force()
+        return self.chain.inertial_force(zeta, zeta_dot, self.factorization) - self.generalized_force()
+
+    def mass_quadratic(self, v: np.ndarray) -> float:
+        """``vᵀ M̂ v``."""
+        return self.chain.mass_quadratic(v)
 
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """Φ (n_θ × nv) in ``layout`` order (consistent factorisation of the inertial part)."""
+        if self._batched:
+            return self._regressor_batched(zeta, zeta_dot)
         chain = self.chain
         load_z = chain.load_z_jacobians()
         out = np.empty((len(self.layout), chain.nv))
         for b, spec in enumerate(self.uncertain):
             Jv, Jw, Jv_dot, Jw_dot = chain.term_jacobians(self._unc_term[b])
-            rot_body = spec.body_id if spec.rotation_body_id is None else spec.rotation_body_id
-            R = chain.rotation[rot_body]
+            R = chain.rotation[self._rot_body[b]]
             inertial = inertial_regressor(
                 Jv, Jw, Jv_dot, Jw_dot, R, chain.qd, zeta, zeta_dot, spec.inertia_basis
             )
             local = tetrahedron_regressor(inertial, load_z[self._unc_loads[b]], chain.gravity)
             out[self._scatter[b]] = local[self._local[b]]
         return out
+
+    def _regressor_batched(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        """All uncertain bodies at once (same inertia basis): the same rows as
+        :func:`inertial_regressor` + :func:`tetrahedron_regressor`, fewer numpy calls."""
+        chain = self.chain
+        pts = self._unc_points
+        Jv, Jw = chain.jacp[pts], chain.jacr[pts]
+        Jv_dot, Jw_dot = chain.jacp_dot[pts], chain.jacr_dot[pts]
+        R = chain.rotation[self._rot_body]  # (B,3,3)
+        B, k = len(pts), self._k
+        local = np.empty((B, k + 4, chain.nv))
+        local[:, 0] = np.einsum("bin,bi->bn", Jv, Jv @ zeta_dot + Jv_dot @ zeta)
+        omega = Jw @ chain.qd  # (B,3)
+        a = Jw @ zeta_dot + Jw_dot @ zeta
+        bvec = Jw @ zeta
+        Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
+        Ea = (Ew @ a[:, None, :, None])[..., 0]  # (B,k,3)
+        Eb = (Ew @ bvec[:, None, :, None])[..., 0]
+        Ea += cross_axis(np.broadcast_to(omega[:, None, :], Eb.shape), Eb, axis=-1)
+        local[:, 1 : 1 + k] = Ea @ Jw
+        load_rows = chain.gravity * chain.load_z_jacobians()[self._unc_load_idx]  # (B,4,n)
+        local[:, 0] += load_rows[:, 3]
+        local[:, 1 + k :] = load_rows[:, :3] - load_rows[:, 3:4]
+        return local.reshape(B * (k + 4), chain.nv)[self._flat_layout]

@@ -68,6 +68,18 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def cross_axis(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
+    """``a × b`` along ``axis`` (length 3) of 3-d arrays (or the last axis of 2-d ones);
+    written out because ``np.cross`` costs tens of µs of overhead on these small arrays."""
+    if axis == 1 and a.ndim == 3:
+        a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+        b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    else:
+        a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+        b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
+
+
 class ChainDynamics:
     """Rigid-body terms of a chain from MuJoCo kinematics (see the module docstring).
 
@@ -115,7 +127,6 @@ class ChainDynamics:
         self._term_point = np.array([self._add_point(t.body_id, t.offset) for t in self.terms], dtype=int)
         self._load_bodies = sorted({p.body_id for p in self.loads})
         self._load_body_point = {b: self._add_point(b, np.zeros(3)) for b in self._load_bodies}
-        self._load_body_of = np.array([self._load_bodies.index(p.body_id) for p in self.loads], dtype=int)
         self._load_offsets = np.array([p.offset for p in self.loads]).reshape(-1, 3)
 
         n_points = len(self._points)
@@ -126,7 +137,11 @@ class ChainDynamics:
         self._fd_jacp = np.zeros((n_points, 3, self.nv))
         self._fd_jacr = np.zeros((n_points, 3, self.nv))
         self._point_world = np.zeros((n_points, 3))
+        self._zero_offset = [not np.any(off) for _, off in self._points]
         self._rebuild_term_arrays()
+        self._load_pts = np.array([self._load_body_point[p.body_id] for p in self.loads], dtype=int)
+        self._load_body_ids = np.array([p.body_id for p in self.loads], dtype=int)
+        self._load_z = None
         self.q = np.zeros(model.nq)
         self.qd = np.zeros(self.nv)
 
@@ -139,25 +154,40 @@ class ChainDynamics:
         return self._point_index[key]
 
     def _rebuild_term_arrays(self) -> None:
-        self._term_mass = np.array([t.mass for t in self.terms])
-        self._term_inertia = np.array([t.inertia for t in self.terms]).reshape(-1, 3, 3)
+        self._term_mass = np.array([t.mass for t in self.terms], dtype=float)
+        self._term_inertia = np.array([t.inertia for t in self.terms], dtype=float).reshape(-1, 3, 3)
         self._term_body = np.array([t.body_id for t in self.terms], dtype=int)
-        self._load_mass = np.array([p.mass for p in self.loads])
+        self._load_mass = np.array([p.mass for p in self.loads], dtype=float)
+        # Terms sharing a Jacobian point enter M and C linearly with the same Jacobians,
+        # so they are summed per point once (the hot path then loops over points).
+        self._pts = np.unique(self._term_point) if len(self.terms) else np.zeros(0, int)
+        self._pt_body = np.array([self._points[i][0] for i in self._pts], dtype=int)
+        self._term_slot = np.searchsorted(self._pts, self._term_point)
+        self._aggregate()
+
+    def _aggregate(self) -> None:
+        n = len(self._pts)
+        self._pt_mass = np.zeros(n)
+        self._pt_inertia = np.zeros((n, 3, 3))
+        np.add.at(self._pt_mass, self._term_slot, self._term_mass)
+        np.add.at(self._pt_inertia, self._term_slot, self._term_inertia)
 
     def set_term(self, index: int, mass: float | None = None, inertia: np.ndarray | None = None) -> None:
         """Change the mass [kg] and/or inertia (3×3, body axes) of term ``index``."""
+        slot = self._term_slot[index]
         if mass is not None:
+            self._pt_mass[slot] += float(mass) - self._term_mass[index]
             self.terms[index].mass = float(mass)
             self._term_mass[index] = float(mass)
         if inertia is not None:
-            self.terms[index].inertia = np.array(inertia, float)
+            inertia = np.asarray(inertia, float)
+            self._pt_inertia[slot] += inertia - self._term_inertia[index]
+            self.terms[index].inertia = inertia
             self._term_inertia[index] = inertia
 
     def set_load_mass(self, index: int | Sequence[int], mass: float | np.ndarray) -> None:
         """Change the mass [kg] of one or several point loads."""
         self._load_mass[index] = mass
-        for i in np.atleast_1d(index):
-            self.loads[int(i)].mass = float(self._load_mass[int(i)])
 
     def term_index(self, name: str) -> int:
         for i, t in enumerate(self.terms):
@@ -169,7 +199,10 @@ class ChainDynamics:
     def _jacobians(self, data: mujoco.MjData, jacp: np.ndarray, jacr: np.ndarray) -> None:
         m = self.model
         for i, (body, offset) in enumerate(self._points):
-            point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
+            if self._zero_offset[i]:
+                point = data.xpos[body]
+            else:
+                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
             self._point_world[i] = point
             mujoco.mj_jac(m, data, jacp[i], jacr[i], point, body)
 
@@ -201,68 +234,97 @@ class ChainDynamics:
             np.subtract(self._fd_jacr, self.jacr, out=self.jacr_dot)
             self.jacp_dot /= self.fd_step
             self.jacr_dot /= self.fd_step
-        # Term-level arrays used by every term below.
-        idx = self._term_point
+        # Point-level arrays used by M and C (terms summed per point).
+        idx = self._pts
         self._Jv = self.jacp[idx]
         self._Jw = self.jacr[idx]
         self._Jv_dot = self.jacp_dot[idx]
         self._Jw_dot = self.jacr_dot[idx]
-        R = self.rotation[self._term_body]
-        self._I_world = R @ self._term_inertia @ R.transpose(0, 2, 1)
+        self._R_pt = self.rotation[self._pt_body]
         self._omega = self._Jw @ self.qd
+        self._load_z = None
 
     # --------------------------------------------------------------------------- terms
+    def _world_inertia(self) -> np.ndarray:
+        R = self._R_pt
+        return R @ self._pt_inertia @ R.transpose(0, 2, 1)
+
     def mass_matrix(self) -> np.ndarray:
         """M(q) (nv×nv) [kg·m² for hinges] of the terms."""
-        m = self._term_mass
-        lin = np.einsum("t,tin,tim->nm", m, self._Jv, self._Jv)
-        rot = np.einsum("tin,tij,tjm->nm", self._Jw, self._I_world, self._Jw)
-        return lin + rot
+        Jv, Jw = self._Jv, self._Jw
+        mJv = self._pt_mass[:, None, None] * Jv
+        Iw = self._world_inertia()
+        return np.einsum("tin,tim->nm", mJv, Jv) + np.einsum("tin,tim->nm", Jw, Iw @ Jw)
 
     def coriolis_matrix(self, factorization: str = "consistent") -> np.ndarray:
         """C(q, q̇) (nv×nv) with ``C q̇`` the velocity-product force (left-hand side).
 
         ``factorization``: ``"consistent"`` (Ṁ − 2C skew) or ``"original"`` (IO-RAC code).
         """
-        m = self._term_mass
-        C = np.einsum("t,tin,tim->nm", m, self._Jv, self._Jv_dot)
-        C += np.einsum("tin,tij,tjm->nm", self._Jw, self._I_world, self._Jw_dot)
+        Jv, Jw = self._Jv, self._Jw
+        Iw = self._world_inertia()
+        mJv = self._pt_mass[:, None, None] * Jv
+        A = Iw @ self._Jw_dot  # (p,3,n)
         if factorization == "consistent":
-            # Jωᵀ [ω]× Iʷ Jω
-            IJ = self._I_world @ self._Jw  # (t,3,n)
-            cross = np.cross(self._omega[:, :, None], IJ, axis=1)
-            C += np.einsum("tin,tim->nm", self._Jw, cross)
+            # + Jωᵀ [ω]× Iʷ Jω
+            A = A + cross_axis(self._omega[:, :, None], Iw @ Jw, axis=1)
         elif factorization == "original":
-            # −Jωᵀ [Iʷ ω]× Jω
-            h = np.einsum("tij,tj->ti", self._I_world, self._omega)
-            cross = np.cross(h[:, :, None], self._Jw, axis=1)
-            C -= np.einsum("tin,tim->nm", self._Jw, cross)
+            # − Jωᵀ [Iʷ ω]× Jω
+            h = (Iw @ self._omega[:, :, None])
+            A = A - cross_axis(h, Jw, axis=1)
         else:
             raise ValueError(f"factorization must be 'consistent' or 'original', got {factorization!r}")
-        return C
+        return np.einsum("tin,tim->nm", mJv, self._Jv_dot) + np.einsum("tin,tim->nm", Jw, A)
+
+    def inertial_force(self, zeta: np.ndarray, zeta_dot: np.ndarray, factorization: str = "consistent") -> np.ndarray:
+        """``M ζ̇ + C ζ`` without forming the matrices (same factorisations as
+        :meth:`coriolis_matrix`; equal to ``mass_matrix() @ ζ̇ + coriolis_matrix() @ ζ``)."""
+        Jv, Jw = self._Jv, self._Jw
+        av = Jv @ zeta_dot + self._Jv_dot @ zeta  # (p,3)
+        aw = Jw @ zeta_dot + self._Jw_dot @ zeta
+        bw = Jw @ zeta
+        Iw = self._world_inertia()
+        tw = (Iw @ aw[:, :, None])[:, :, 0]
+        if factorization == "consistent":
+            tw += cross_axis(self._omega, (Iw @ bw[:, :, None])[:, :, 0], axis=-1)
+        elif factorization == "original":
+            tw -= cross_axis((Iw @ self._omega[:, :, None])[:, :, 0], bw, axis=-1)
+        else:
+            raise ValueError(f"factorization must be 'consistent' or 'original', got {factorization!r}")
+        return np.einsum("p,pin,pi->n", self._pt_mass, Jv, av) + np.einsum("pin,pi->n", Jw, tw)
+
+    def mass_quadratic(self, v: np.ndarray) -> np.ndarray:
+        """``vᵀ M v`` (e.g. twice a kinetic energy) without forming M."""
+        lv = self._Jv @ v
+        wv = self._Jw @ v
+        Iw = self._world_inertia()
+        return float(self._pt_mass @ np.einsum("pi,pi->p", lv, lv) + np.einsum("pi,pij,pj->", wv, Iw, wv))
 
     def velocity_force(self) -> np.ndarray:
         """Velocity-product generalized force on the right-hand side, ``−C(q, q̇) q̇``."""
         return -self.coriolis_matrix("consistent") @ self.qd
 
     def load_z_jacobians(self) -> np.ndarray:
-        """(n_loads, nv): the z row of the linear Jacobian of every load point."""
+        """(n_loads, nv): the z row of the linear Jacobian of every load point (cached per
+        :meth:`update`)."""
+        if self._load_z is not None:
+            return self._load_z
         if not self.loads:
-            return np.zeros((0, self.nv))
-        bodies = np.array(self._load_bodies)[self._load_body_of]
-        pts = np.array([self._load_body_point[b] for b in bodies])
-        R = self.rotation[bodies]
-        d = np.einsum("lij,lj->li", R, self._load_offsets)  # world offsets from the body origin
-        Jv_z = self.jacp[pts, 2, :]
+            self._load_z = np.zeros((0, self.nv))
+            return self._load_z
+        pts = self._load_pts
+        R = self.rotation[self._load_body_ids]
+        d = (R @ self._load_offsets[:, :, None])[:, :, 0]  # world offsets from the body origin
         Jw = self.jacr[pts]
-        # z row of −[d]× Jω : −(d_x Jω_y − d_y Jω_x)
-        return Jv_z - (d[:, 0:1] * Jw[:, 1, :] - d[:, 1:2] * Jw[:, 0, :])
+        # z row of Jv(o) − [d]× Jω :  Jv_z(o) − (d_x Jω_y − d_y Jω_x)
+        self._load_z = self.jacp[pts, 2, :] - (d[:, 0:1] * Jw[:, 1, :] - d[:, 1:2] * Jw[:, 0, :])
+        return self._load_z
 
     def gravity_force(self) -> np.ndarray:
         """Generalized force of all point weights [N·m] (right-hand side, = −g(q))."""
         if not self.loads:
             return np.zeros(self.nv)
-        return -self.gravity * (self._load_mass @ self.load_z_jacobians())
+        return (-self.gravity * self._load_mass) @ self.load_z_jacobians()
 
     def damping_force(self) -> np.ndarray:
         """Viscous joint damping force ``−c q̇`` (right-hand side)."""
@@ -310,13 +372,19 @@ def inertial_regressor(
     ``ζ̇`` in the same coordinates. Returns ``(1 + len(inertia_basis), n)``.
     """
     rows = np.empty((1 + len(inertia_basis), jac_lin.shape[1]))
-    rows[0] = jac_lin.T @ (jac_lin @ zeta_dot + jac_lin_dot @ zeta)
+    rows[0] = (jac_lin @ zeta_dot + jac_lin_dot @ zeta) @ jac_lin
     omega = jac_ang @ qd
     a = jac_ang @ zeta_dot + jac_ang_dot @ zeta
     b = jac_ang @ zeta
-    for j, E in enumerate(inertia_basis):
-        Ew = rotation @ E @ rotation.T
-        rows[1 + j] = jac_ang.T @ (Ew @ a + np.cross(omega, Ew @ b))
+    # all basis tensors in world axes at once: Eʷ_j = R E_j Rᵀ, shape (k, 3, 3)
+    Ew = rotation @ np.asarray(inertia_basis) @ rotation.T
+    Ea = Ew @ a
+    Eb = Ew @ b
+    w0, w1, w2 = omega
+    cross = np.stack(
+        [w1 * Eb[:, 2] - w2 * Eb[:, 1], w2 * Eb[:, 0] - w0 * Eb[:, 2], w0 * Eb[:, 1] - w1 * Eb[:, 0]], axis=1
+    )
+    rows[1:] = (Ea + cross) @ jac_ang
     return rows
 
 

@@ -1,0 +1,480 @@
+"""The Arm4D IO-RAC study (arm4d.md §6, §7): scenarios, gains, one function per run,
+metrics and the figures of the paper's Figs. 2–4.
+
+Scenarios:
+
+* ``link4``: unknown body on link 4, no disturbance, 300 s (Fig. 2);
+* ``link34``: unknown bodies on links 3 and 4, no disturbance, 600 s (Fig. 3);
+* ``disturbance``: links 3 and 4 unknown, joint disturbance on, SMC vs PD vs IO-RAC
+  feedback with the same model compensation and adaptation, 240 s (Fig. 4).
+
+Random draws: one ``numpy.random.default_rng(seed)`` per experiment, drawn in the
+original's order (reference rows in joint order, then the disturbance rows).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from iorac_mj import cli
+from iorac_mj.control.iorac import IORACController, IORACGains
+from iorac_mj.errors import ConfigError
+from iorac_mj.robots import arm4d_params as P
+from iorac_mj.robots import arm4d_terms as T
+from iorac_mj.sim import ArrayRecorder, Reference, sample_count, simulate
+from iorac_mj.trajectories import harmonic_reference, random_harmonic, read_reference_csv, sample_times
+
+SCENARIOS = ("link4", "link34", "disturbance")
+CONTROLLERS = ("iorac", "pd", "smc")
+DEFAULT_DURATION = {"link4": 300.0, "link34": 600.0, "disturbance": 240.0}
+#: per-joint reference scale (joint 3 halved) [–]
+REFERENCE_SCALE = np.array([1.0, 1.0, 0.5, 1.0])
+#: disturbance input scaling diag(3, 1, 3, 1)
+DISTURBANCE_SCALE = np.array([3.0, 1.0, 3.0, 1.0])
+#: SMC switching gains
+SMC_GAIN = np.array([1.0, 0.5, 1.0, 0.5])
+#: IO-RAC disturbance Jacobian J_w = 0.4 diag(3, 1, 3, 1) in the disturbance study
+DISTURBANCE_JW = 0.4 * np.diag(DISTURBANCE_SCALE)
+
+
+@dataclass
+class Arm4DConfig:
+    """Everything that changes an Arm4D run's numbers (written into every output)."""
+
+    scenario: str = "link34"
+    duration: float | None = None
+    seed: int = 0
+    fidelity: str = "original"  # or "corrected"
+    plant: str = "original"  # or "rigid"
+    controllers: tuple[str, ...] = ("iorac",)
+    reference_csv: str | None = None
+    adapt: bool = True
+    c1: float | None = None  # default: 4 without disturbance, 2 with
+    theta0: str = "zero"  # or "true"
+
+    def __post_init__(self) -> None:
+        if self.scenario not in SCENARIOS:
+            raise ConfigError(f"unknown scenario {self.scenario!r}; choose one of {', '.join(SCENARIOS)}")
+        if self.duration is None:
+            self.duration = DEFAULT_DURATION[self.scenario]
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"duration must be a positive number of seconds, got {self.duration}")
+        if self.fidelity not in T.FIDELITIES:
+            raise ConfigError(f"unknown fidelity {self.fidelity!r}; choose one of {', '.join(T.FIDELITIES)}")
+        if self.plant not in T.PLANTS:
+            raise ConfigError(f"unknown plant {self.plant!r}; choose one of {', '.join(T.PLANTS)}")
+        for c in self.controllers:
+            if c not in CONTROLLERS:
+                raise ConfigError(f"unknown controller {c!r}; choose from {', '.join(CONTROLLERS)}")
+        if self.theta0 not in ("zero", "true"):
+            raise ConfigError(f"theta0 must be 'zero' or 'true', got {self.theta0!r}")
+
+    @property
+    def case(self) -> str:
+        return "link4" if self.scenario == "link4" else "link34"
+
+    @property
+    def disturbed(self) -> bool:
+        return self.scenario == "disturbance"
+
+
+def reference_for(config: Arm4DConfig, n_samples: int) -> Reference:
+    """The scenario's reference (and disturbance), generated or read from the CSV."""
+    if config.reference_csv is not None:
+        ref = read_reference_csv(config.reference_csv, dim=4, timestep=P.TIMESTEP, n_samples=n_samples, n_inputs=4)
+        return ref
+    rng = np.random.default_rng(config.seed)
+    t = sample_times(n_samples, P.TIMESTEP)
+    f_hi = 0.3 if config.disturbed else 0.4
+    signal = random_harmonic(rng, 4, 0.4, np.linspace(0.2, f_hi, 10))
+    disturbance = None
+    if config.disturbed:
+        dsig = random_harmonic(rng, 4, 1.0, np.linspace(4.0, 4.0 * math.sqrt(5.0), 20))
+        disturbance = dsig.evaluate(t) * DISTURBANCE_SCALE
+    return harmonic_reference(signal, t, REFERENCE_SCALE, P.Q_INIT, disturbance)
+
+
+def gamma_inv(case: str) -> np.ndarray:
+    """Diagonal of Γ⁻¹ (spec §6)."""
+    if case == "link34":
+        return 2.0 * np.array([1, .1, .1, .1, 1, .1, .1, .1, 1, 1, 1, 1, 1, 1], float)
+    return 2.0 * np.array([1, .1, .1, .1, 1, 1, 1], float)
+
+
+def gains_for(config: Arm4DConfig, controller: str) -> IORACGains:
+    """The study's gains: K1 = 4I, K3 = 2I, K2 from c1 = 2 (0.25 I), c1 = 4 without and
+    2 with disturbance; IO-RAC's J_w = I (no disturbance) or 0.4 diag(3, 1, 3, 1)."""
+    c1 = config.c1 if config.c1 is not None else (2.0 if config.disturbed else 4.0)
+    kwargs: dict[str, Any] = {}
+    if controller == "smc":
+        kwargs["smc_gain"] = SMC_GAIN
+    if controller == "iorac":
+        kwargs["disturbance_jacobian"] = DISTURBANCE_JW if config.disturbed else np.eye(4)
+    return IORACGains(
+        K1=4.0 * np.eye(4),
+        K3=2.0 * np.eye(4),
+        c1=c1,
+        c1_for_K2=2.0,
+        gamma_inv=gamma_inv(config.case),
+        dt=2 * P.TIMESTEP,
+        feedback=controller,
+        adapt=config.adapt,
+        **kwargs,
+    )
+
+
+def build_controller(config: Arm4DConfig, controller: str, kin_model) -> IORACController:
+    model = T.controller_model(kin_model, config.case, config.fidelity, config.plant)
+    theta_true = T.theta_star(config.case)
+    theta0 = theta_true if config.theta0 == "true" else None
+    return IORACController(model, gains_for(config, controller), theta0=theta0, true_parameters=theta_true)
+
+
+@dataclass
+class RunResult:
+    controller: str
+    arrays: dict[str, np.ndarray]
+    wall_time: float
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def run_one(
+    config: Arm4DConfig,
+    controller_name: str,
+    reference: Reference,
+    *,
+    recorders: Sequence = (),
+    progress: bool = True,
+) -> RunResult:
+    """Simulate one controller on the true-parameter plant."""
+    from iorac_mj.robots import arm4d
+
+    plant = arm4d.Arm4DPlant(arm4d.load(plant=config.plant))
+    controller = build_controller(config, controller_name, arm4d.load(plant="original"))
+    arrays = ArrayRecorder(extras=("lyapunov",))
+    start = time.perf_counter()
+    simulate(
+        plant,
+        controller,
+        reference,
+        control_every=2,
+        first_tick=1 if config.fidelity == "original" else 0,
+        recorders=[arrays, *recorders],
+        name=f"arm4d {config.scenario} {controller_name}",
+        true_parameters=T.theta_star(config.case),
+        options=config_dict(config),
+        progress=progress,
+    )
+    wall = time.perf_counter() - start
+    res = RunResult(controller_name, arrays.result(), wall)
+    res.metrics = run_metrics(config, res.arrays)
+    res.metrics["wall_time_s"] = wall
+    return res
+
+
+def config_dict(config: Arm4DConfig) -> dict[str, Any]:
+    d = asdict(config)
+    d["controllers"] = list(config.controllers)
+    return d
+
+
+# --------------------------------------------------------------------------- metrics
+def _window_stats(err: np.ndarray, mask: np.ndarray) -> dict[str, list[float]]:
+    e = err[mask]
+    if e.size == 0:
+        return {"rms": [math.nan] * err.shape[1], "max": [math.nan] * err.shape[1]}
+    return {"rms": np.sqrt(np.mean(e**2, axis=0)).tolist(), "max": np.max(np.abs(e), axis=0).tolist()}
+
+
+def run_metrics(config: Arm4DConfig, a: dict[str, np.ndarray]) -> dict[str, Any]:
+    t = a["t"]
+    err = a["q"] - a["ref"]
+    duration = t[-1]
+    out: dict[str, Any] = {
+        "tracking_error": {
+            "whole_run": _window_stats(err, np.ones_like(t, bool)),
+            "first_10s": _window_stats(err, t <= 10.0),
+            "last_10_percent": _window_stats(err, t >= 0.9 * duration),
+        }
+    }
+    theta = a["p_hat"][-1]
+    theta_true = T.theta_star(config.case)
+    names = list(a["p_names"])
+    out["parameters"] = {
+        n: {"estimate": float(e), "true": float(tt), "error": float(e - tt)} for n, e, tt in zip(names, theta, theta_true)
+    }
+    coms = T.estimated_com(theta, config.case)
+    out["unknown_body_com"] = {
+        f"link{k}": {
+            "estimate": v.tolist(),
+            "true": T.true_com_of_difference(k).tolist(),
+            "error_norm": float(np.linalg.norm(v - T.true_com_of_difference(k))),
+        }
+        for k, v in coms.items()
+    }
+    if config.case == "link34":
+        th, ts = theta, theta_true
+        # identifiable combinations (paper Eq. 22): I4yy−I4zz, I3yy+I4zz, I3zz+I4zz
+        combos = {
+            "I4yy-I4zz": (th[6] - th[7], ts[6] - ts[7]),
+            "I3yy+I4zz": (th[2] + th[7], ts[2] + ts[7]),
+            "I3zz+I4zz": (th[3] + th[7], ts[3] + ts[7]),
+        }
+        out["identifiable_combinations"] = {k: {"estimate": float(e), "true": float(v), "error": float(e - v)} for k, (e, v) in combos.items()}
+    return out
+
+
+def summary_rows(results: Sequence[RunResult]) -> list[dict[str, Any]]:
+    rows = []
+    for res in results:
+        tr = res.metrics["tracking_error"]
+        for j in range(4):
+            rows.append(
+                {
+                    "controller": res.controller,
+                    "joint": f"j{j + 1}",
+                    "rms_all [rad]": tr["whole_run"]["rms"][j],
+                    "max_all [rad]": tr["whole_run"]["max"][j],
+                    "rms_last10% [rad]": tr["last_10_percent"]["rms"][j],
+                }
+            )
+    return rows
+
+
+def estimate_rows(res: RunResult) -> list[dict[str, Any]]:
+    rows = []
+    for name, v in res.metrics["parameters"].items():
+        if name.startswith("m"):
+            rows.append({"parameter": name, "estimate": v["estimate"], "true": v["true"], "error": v["error"]})
+    for link, v in res.metrics["unknown_body_com"].items():
+        rows.append({"parameter": f"|d_hat - d| {link} [m]", "estimate": v["error_norm"], "true": 0.0, "error": v["error_norm"]})
+    return rows
+
+
+# --------------------------------------------------------------------------- figures
+def _stride(n: int, target: int = 6000) -> int:
+    return max(1, n // target)
+
+
+def _com_history(p_hat: np.ndarray, case: str) -> dict[int, np.ndarray]:
+    bodies = [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4] if case == "link34" else [P.UNCERTAIN_LINK4]
+    out = {}
+    for b, body in enumerate(bodies):
+        if case == "link34":
+            m, p3 = p_hat[:, 4 * b], p_hat[:, 8 + 3 * b : 11 + 3 * b]
+        else:
+            m, p3 = p_hat[:, 0], p_hat[:, 4:7]
+        p = np.column_stack([p3, m - p3.sum(axis=1)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = (p @ body.vertices) / m[:, None]
+        d[np.abs(m) < 1e-6] = np.nan
+        out[body.link] = d
+    return out
+
+
+def figures(config: Arm4DConfig, results: Sequence[RunResult], out: cli.OutputDir) -> list[Path]:
+    """The study's figures for the scenario (PNG files in ``<out>/figures``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    theta_true = T.theta_star(config.case)
+    if config.scenario in ("link4", "link34"):
+        a = results[0].arrays
+        t, s = a["t"], _stride(len(a["t"]))
+        err = a["q"] - a["ref"]
+        th = a["p_hat"]
+        coms = _com_history(th, config.case)
+        if config.scenario == "link4":
+            fig, axes = plt.subplots(4, 2, figsize=(11, 11), constrained_layout=True)
+            w = t <= 60.0
+            for j in range(4):
+                ax = axes.flat[j]
+                ax.plot(t[w][::s], a["ref"][w][::s, j] - P.Q_INIT[j], "k--", lw=1, label="r - q0")
+                ax.plot(t[w][::s], a["q"][w][::s, j] - P.Q_INIT[j], lw=1, label="q - q0")
+                ax.set_title(f"joint {j + 1}")
+                ax.set_ylabel("rad")
+                ax.legend(fontsize=7)
+            ax = axes.flat[4]
+            ax.plot(t[w][::s], err[w][::s], lw=1)
+            ax.set_ylim(-0.4, 0.5)
+            ax.set_title("tracking errors q - r")
+            ax.legend([f"j{j + 1}" for j in range(4)], fontsize=7)
+            ax = axes.flat[5]
+            ax.plot(t[w][::s], th[w][::s, 0] - theta_true[0], lw=1)
+            ax.set_ylim(-8, 2)
+            ax.set_title("mass error m_hat - m (body on link 4)")
+            ax = axes.flat[6]
+            ax.plot(t[::s], th[::s, 1:4] - theta_true[1:4], lw=1)
+            ax.set_ylim(-1, 0.5)
+            ax.legend(["Ixx", "Iyy", "Izz"], fontsize=7)
+            ax.set_title("moment errors [kg m^2]")
+            ax = axes.flat[7]
+            ax.plot(t[::s], coms[4][::s] - T.true_com_of_difference(4), lw=1)
+            ax.set_ylim(-0.1, 0.2)
+            ax.legend(["x", "y", "z"], fontsize=7)
+            ax.set_title("COM error d_hat - d [m]")
+        else:
+            fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
+            ax = axes[0, 0]
+            ax.plot(t[::s], th[::s, 0] - theta_true[0], label="m3")
+            ax.plot(t[::s], th[::s, 4] - theta_true[4], label="m4")
+            ax.set_ylim(-2, 2)
+            ax.set_title("(a) mass errors [kg]")
+            ax.legend(fontsize=7)
+            ax = axes[0, 1]
+            # the original plotted rows 1 and 5 (masses) here by mistake; these are the moments
+            for i, lab in ((1, "I3xx"), (5, "I4xx"), (7, "I4zz")):
+                ax.plot(t[::s], th[::s, i] - theta_true[i], label=lab)
+            ax.set_title("(b) moment errors [kg m^2]")
+            ax.legend(fontsize=7)
+            ax = axes[1, 0]
+            combos = [
+                ("I4yy-I4zz", th[:, 6] - th[:, 7] - (theta_true[6] - theta_true[7])),
+                ("I3yy+I4zz", th[:, 2] + th[:, 7] - (theta_true[2] + theta_true[7])),
+                ("I3zz+I4zz", th[:, 3] + th[:, 7] - (theta_true[3] + theta_true[7])),
+            ]
+            for lab, v in combos:
+                ax.plot(t[::s], v[::s], label=lab)
+            ax.set_title("(c) identifiable combinations, errors")
+            ax.legend(fontsize=7)
+            ax = axes[1, 1]
+            for k in (3, 4):
+                ax.plot(t[::s], np.linalg.norm(coms[k] - T.true_com_of_difference(k), axis=1)[::s], label=f"link {k}")
+            ax.set_ylim(-0.1, 0.2)
+            ax.set_title("(d) |d_hat - d| [m]")
+            ax.legend(fontsize=7)
+        for ax in fig.axes:
+            ax.set_xlabel("t [s]")
+            ax.grid(alpha=0.3)
+        fig.suptitle(f"Arm4D IO-RAC, unknown body on {'link 4' if config.case == 'link4' else 'links 3 and 4'} "
+                     f"(fidelity {config.fidelity}, plant {config.plant})")
+        files.append(cli.save_figure_atomic(fig, out.file(f"figures/{config.scenario}.png")))
+    else:
+        fig, axes = plt.subplots(4, 2, figsize=(11, 11), constrained_layout=True)
+        ylims = [(-3, 2), (-2, 1), (-4, 2), (-2, 1)]
+        for res in results:
+            a = res.arrays
+            t = a["t"]
+            w = (t >= 120.0) & (t <= 150.0)
+            if not w.any():
+                w = t >= 0.5 * t[-1]
+            err = a["q"] - a["ref"]
+            for j in range(4):
+                axes[j, 0].plot(t[w], err[w, j], lw=0.8, label=res.controller.upper())
+                axes[j, 1].plot(t[w], a["u_feedback"][w, j], lw=0.8, label=res.controller.upper())
+        for j in range(4):
+            axes[j, 0].set_ylim(*((-0.1, 0.1) if j == 0 else (-0.125, 0.125)))
+            axes[j, 0].set_title(f"tracking error, joint {j + 1} [rad]")
+            axes[j, 1].set_ylim(*ylims[j])
+            axes[j, 1].set_title(f"feedback torque, joint {j + 1} [N m]")
+            for ax in axes[j]:
+                ax.legend(fontsize=7)
+                ax.grid(alpha=0.3)
+                ax.set_xlabel("t [s]")
+        fig.suptitle(f"Arm4D with disturbance: PD vs SMC vs IO-RAC feedback (fidelity {config.fidelity})")
+        files.append(cli.save_figure_atomic(fig, out.file("figures/disturbance.png")))
+    return files
+
+
+# ------------------------------------------------------------------------ experiment
+def make_parser(scenario: str):
+    name = f"arm4d_{scenario}" if scenario != "link4" and scenario != "link34" else f"arm4d_{scenario}"
+    desc = {
+        "link4": "Arm4D IO-RAC with an unknown body on link 4 (paper Fig. 2).",
+        "link34": "Arm4D IO-RAC with unknown bodies on links 3 and 4 (paper Fig. 3).",
+        "disturbance": "Arm4D with disturbance: SMC vs PD vs IO-RAC feedback (paper Fig. 4).",
+    }[scenario]
+    p = cli.common_parser(name, desc, DEFAULT_DURATION[scenario], default_seed=0)
+    p.add_argument("--fidelity", choices=T.FIDELITIES, default="original",
+                   help="original: the study's numerics (original C factorisation, forward-difference Jdot, "
+                        "first control at t = h); corrected: consistent factorisation, exact Jdot, control from t = 0")
+    p.add_argument("--plant", choices=T.PLANTS, default="original",
+                   help="original: the study's equations (mass at the joint point, weight at the COM); "
+                        "rigid: the physically consistent arm")
+    if scenario == "disturbance":
+        p.add_argument("--controllers", default="smc,pd,iorac",
+                       help="comma-separated feedback variants to compare (from smc, pd, iorac)")
+    p.add_argument("--no-adapt", action="store_true", help="freeze the parameter estimates")
+    p.add_argument("--theta0", choices=("zero", "true"), default="zero",
+                   help="initial parameter estimates: zero (the study) or the true values")
+    return p
+
+
+def run_experiment(scenario: str, argv: Sequence[str] | None = None) -> int:
+    """Entry point shared by experiments/arm4d_*.py."""
+    parser = make_parser(scenario)
+    args = parser.parse_args(argv)
+    controllers = ("iorac",)
+    if scenario == "disturbance":
+        controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+        if not controllers:
+            parser.error("--controllers: give at least one of smc, pd, iorac")
+        for c in controllers:
+            if c not in CONTROLLERS:
+                parser.error(f"--controllers: unknown controller {c!r} (choose from smc, pd, iorac)")
+    config = Arm4DConfig(
+        scenario=scenario,
+        duration=args.duration,
+        seed=args.seed,
+        fidelity=args.fidelity,
+        plant=args.plant,
+        controllers=controllers,
+        reference_csv=None if args.reference is None else str(args.reference),
+        adapt=not args.no_adapt,
+        theta0=args.theta0,
+    )
+    n = sample_count(config.duration, P.TIMESTEP)
+    reference = reference_for(config, n)  # validates the CSV before anything is written
+    out = cli.OutputDir(args.out or cli.default_out_dir(parser.prog))
+    out.check_writable()
+    with out:
+        results = []
+        written = []
+        for name in controllers:
+            recorders = output_recorders(out, name, args, config)
+            res = run_one(config, name, reference, recorders=recorders, progress=not args.no_progress)
+            results.append(res)
+            arrays = {k: v for k, v in res.arrays.items() if k != "disturbance" or config.disturbed}
+            written.append(cli.write_npz_atomic(out.file(f"{name}.npz"), **arrays))
+            written += [r.path for r in recorders if getattr(r, "path", None) is not None]
+        metrics = {
+            "experiment": parser.prog,
+            "config": config_dict(config),
+            "n_samples": n,
+            "runs": {r.controller: r.metrics for r in results},
+        }
+        written.append(cli.write_json_atomic(out.file("metrics.json"), metrics))
+        written += figures(config, results, out)
+        title = f"{parser.prog}: tracking errors (duration {config.duration:g} s, fidelity {config.fidelity}, plant {config.plant})"
+        cli.print_summary(out.path, title, summary_rows(results))
+        if scenario != "disturbance":
+            print("\nparameter estimates at the end of the run")
+            print(cli.format_table(estimate_rows(results[0])))
+        print(f"\noutputs in {out.path.resolve()}")
+        for f in written:
+            print(f"  {Path(f).relative_to(out.path.resolve()) if Path(f).is_absolute() else Path(f).name}")
+        print(f"wall time: " + ", ".join(f"{r.controller} {r.wall_time:.1f} s" for r in results))
+    return 0
+
+
+def output_recorders(out: cli.OutputDir, name: str, args, config: Arm4DConfig) -> list:
+    """MCAP and video recorders requested by the options."""
+    recs = []
+    if not args.no_mcap:
+        from iorac_mj.foxglove import McapRecorder
+
+        recs.append(McapRecorder(out.file(f"{name}.mcap")))
+    if args.video:
+        from iorac_mj.render import VideoRecorder
+
+        recs.append(VideoRecorder(out.file(f"{name}.mp4")))
+    return recs
