@@ -482,3 +482,36 @@ def test_scene_holds_the_same_plant_and_a_camera(plant):
         d_robot, _ = _forward(robot, q, qd, u)
         d_scene, _ = _forward(scene, q, qd, u)
         np.testing.assert_allclose(d_scene.qacc, d_robot.qacc, rtol=0, atol=1e-12)
+
+
+def test_native_weight_route_equals_the_passive_callback_route(original):
+    """The spec's §9 route (zero gravity, weight added in mjcb_passive at every stage) and
+    the native one (reversed gravity + gravity compensation) give the same 0.1 s."""
+    spec = arm4d.load_spec("original")
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    for name in arm4d.LINK_NAMES:
+        spec.body(name).gravcomp = 0.0
+        spec.delete(spec.body(f"{name}_weight"))
+    cb_model = spec.compile()
+    cb_data = mujoco.MjData(cb_model)
+    jacp = np.zeros((3, 4))
+
+    def add_weight(m, d):
+        for k, link in enumerate(arm4d.TRUE.links):
+            mujoco.mj_jacSite(m, d, jacp, None, m.site(f"com{k + 1}").id)
+            d.qfrc_passive -= link.mass * G * jacp[2]
+
+    native = mujoco.MjData(original)
+    u = np.array([2.0, -1.0, 0.5, -0.3])
+    for d in (native, cb_data):
+        d.qpos[:], d.qvel[:], d.ctrl[:] = arm4d.Q_INIT, [0.5, -0.3, 0.2, 1.0], u
+    mujoco.set_mjcb_passive(add_weight)
+    try:
+        for _ in range(50):
+            mujoco.mj_step(cb_model, cb_data)
+    finally:
+        mujoco.set_mjcb_passive(None)
+    for _ in range(50):
+        mujoco.mj_step(original, native)
+    np.testing.assert_allclose(native.qpos, cb_data.qpos, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(native.qvel, cb_data.qvel, rtol=0, atol=1e-11)

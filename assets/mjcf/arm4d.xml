@@ -22,11 +22,16 @@
   at each of its four stages, so the weight is re-evaluated at every stage like in the
   original. The price: the four eps bodies add eps*|c_k - o_j|^2 (< 1e-14 kg m^2) to M.
   Checked against the spec's equations (tests/test_arm4d_model.py): M, qacc and one
-  mj_step to 1e-10 or better. A Python mjcb_passive callback would do the same at ~7x the
-  cost of a step (benchmarks/arm4d_step.py).
-  Consequences: MjData.qfrc_bias contains the reversed weight of the link masses and
-  qfrc_passive contains damping plus all gravity compensation; only their sum is the
-  physical generalized force. fusestatic is off so the weight bodies are kept.
+  mj_step to 1e-10 or better. A Python mjcb_passive callback (spec section 9) gives the same
+  trajectory to 1e-14 at about 4x the cost of a step (benchmarks/arm4d_step.py: 39 vs
+  10 us on a 2-core CPU; rigid plant 7 us).
+  Consequences: MjData.qfrc_bias contains the reversed weight of the link masses, and
+  qfrc_gravcomp (part of qfrc_passive, with the damping) contains both the cancelling
+  forces and the COM weights; only qfrc_passive - qfrc_bias is the physical generalized
+  force (mj_inverse stays consistent). MuJoCo's energy (mjENBL_ENERGY) would count the
+  reversed gravity: compute potential energy as sum m_k g z(com_k) instead. Disabling the
+  gravity flag removes gravity and compensation together (a weightless arm), as expected.
+  No <flag> setting is needed. fusestatic is off so the weight bodies are kept.
 
   The physically consistent arm (mass and inertia at the COM, ordinary gravity) is
   arm4d_rigid.xml. iorac_mj.robots.arm4d.load() edits masses, COMs, inertias and the
