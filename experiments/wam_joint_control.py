@@ -65,16 +65,18 @@ class StudyConfig:
     # tuning (nominal model)
     tuning_samples: int = 500
     tuning_seed: int = 0
-    pid_omega: tuple[float, ...] = (12.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)  # [rad/s] triple pole
+    # triple closed-loop pole per joint [rad/s]; joint 1 is slower because its encoder is the
+    # noisy one (its loop bandwidth sets how much of the noise reaches the torque)
+    pid_omega: tuple[float, ...] = (6.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)
     pid_n_ratio: float = 10.0  # N = n_ratio * omega
-    ff_omega: tuple[float, ...] = (12.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)
+    ff_omega: tuple[float, ...] = (6.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0)
     ct_gains: str = "project"  # "project" (below) or "study" (Kp, Kd of the study)
     ct_omega: tuple[float, ...] = (20.0,) * 7  # project CT: critically damped pair + integral
     # plant / noise
     test_seed: int = wam.TEST_SEED
     test_fraction: float = wam.TEST_FRACTION
     noise_std: float = 0.0226  # [rad] joint-1 measurement noise (noisy setting)
-    velocity_cutoff: float = 60.0  # [rad/s] bandwidth of the joint-1 differentiator
+    velocity_cutoff: float = 15.0  # [rad/s] bandwidth of the joint-1 differentiator (noisy setting)
     ekf_process_cov: tuple[float, float] = (0.0, 1e-4)
     ekf_measurement_var: float = STUDY_R
     seed: int = 0  # noise Generator seed
@@ -245,7 +247,8 @@ def run_case(cfg: StudyConfig, controller_name: str, setting: str, ref: StudyRef
     out["q"] = truth.q
     out["qd"] = truth.qd
     jae = joint_absolute_errors(ref.reference.r, truth.q)
-    sat = plant.saturation.summary()
+    inner = controller.inner if isinstance(controller, JointEKFController) else controller
+    sat = inner.saturation.summary()
     return CaseResult(f"{controller_name}/{setting}", jae, float(jae.sum()), out, sat, wall)
 
 
@@ -298,15 +301,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     recorders.append(_video_recorder(out.file(f"{c}_{s}.mp4")))
                 res = run_case(cfg, c, s, ref, tuning, recorders=recorders, progress=not args.no_progress)
                 results[res.key] = res
-                if "saturated" in res.saturation and mcap is not None:
-                    pass
                 files.append(write_npz_atomic(out.file(f"{c}_{s}.npz"), **res.arrays))
-                if not res.saturation.startswith("torque limits never"):
+                if "never reached" not in res.saturation:
                     print(f"warning: {res.key}: {res.saturation}", file=sys.stderr)
         metrics = _metrics_json(cfg, tuning, ref, results, time.perf_counter() - t_start)
         files.append(write_json_atomic(out.file("metrics.json"), metrics))
         table_md = format_table(tuning.metrics_pid)
-        (out.file("pid_tuning.md")).write_text(table_md + "\n") if False else None
         write_table_csv(tuning.metrics_pid, out.file("pid_tuning.csv"))
         write_table_csv(tuning.metrics_ff, out.file("feedforward_tuning.csv"))
         files += [out.file("pid_tuning.csv"), out.file("feedforward_tuning.csv")]
@@ -359,7 +359,117 @@ def _metrics_json(cfg, tuning, ref, results, wall) -> dict:
 
 
 def _figures(out, cfg, ref, tuning, results) -> list[Path]:
-    return []
+    """Reference vs response per joint, end-effector path by FK, M(1,1) surface, EKF
+    estimate, error table."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    t = ref.reference.t
+    colors = {"clean": "tab:blue", "noisy": "tab:orange"}
+    for c in CONTROLLERS:
+        runs = {s: results[f"{c}/{s}"] for s in SETTINGS if f"{c}/{s}" in results}
+        if not runs:
+            continue
+        fig, axes = plt.subplots(7, 2, figsize=(11, 13), sharex=True)
+        for j in range(7):
+            axes[j, 0].plot(t, ref.reference.r[:, j], "k--", lw=1, label="reference")
+            for s, r in runs.items():
+                axes[j, 0].plot(r.arrays["t"], r.arrays["q"][:, j], color=colors[s], lw=0.8, label=s)
+                axes[j, 1].plot(r.arrays["t"], ref.reference.r[:, j] - r.arrays["q"][:, j], color=colors[s], lw=0.6, label=s)
+            axes[j, 0].set_ylabel(f"q{j + 1} [rad]")
+            axes[j, 1].set_ylabel(f"e{j + 1} [rad]")
+        axes[0, 0].legend(fontsize=7, loc="upper right")
+        axes[0, 1].legend(fontsize=7, loc="upper right")
+        axes[-1, 0].set_xlabel("t [s]")
+        axes[-1, 1].set_xlabel("t [s]")
+        fig.suptitle(f"{c}: reference vs response (true joint angles, test model)")
+        fig.tight_layout()
+        files.append(save_figure_atomic(fig, out.file(f"joints_{c}.png")))
+
+    # end-effector path reconstructed by FK
+    model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)
+    kin = kin_mod.SiteKinematics(model, wam.TOOL_SITE)
+    target = np.array([g[:3, 3] for g in ref.target_poses])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, setting in zip(axes, SETTINGS):
+        ax.plot(target[:, 0], target[:, 2], "k--", lw=1.5, label="target path")
+        for c in CONTROLLERS:
+            r = results.get(f"{c}/{setting}")
+            if r is None:
+                continue
+            q = r.arrays["q"][::20]
+            p = np.array([kin.pose(qk)[:3, 3] for qk in q])
+            ax.plot(p[:, 0], p[:, 2], lw=0.8, label=c)
+        ax.set_aspect("equal")
+        ax.set_xlabel("world x [m]")
+        ax.set_ylabel("world z [m]")
+        ax.set_title(f"tool path by FK ({setting})")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    files.append(save_figure_atomic(fig, out.file("end_effector_path.png")))
+
+    # M(1,1) over joints 1 and 2 (others at the path's start), nominal model
+    import mujoco
+
+    data = mujoco.MjData(model)
+    full = np.zeros((7, 7))
+    q1 = np.linspace(wam.JOINT_LOWER[0], wam.JOINT_UPPER[0], 41)
+    q2 = np.linspace(wam.JOINT_LOWER[1], wam.JOINT_UPPER[1], 41)
+    m11 = np.zeros((len(q2), len(q1)))
+    for a, v2 in enumerate(q2):
+        for b, v1 in enumerate(q1):
+            data.qpos[:] = ref.reference.r[0]
+            data.qpos[0], data.qpos[1] = v1, v2
+            mujoco.mj_forward(model, data)
+            mujoco.mj_fullM(model, data, full)
+            m11[a, b] = full[0, 0]
+    fig = plt.figure(figsize=(7, 5))
+    ax = fig.add_subplot(projection="3d")
+    Q1, Q2 = np.meshgrid(q1, q2)
+    ax.plot_surface(Q1, Q2, m11, cmap="viridis")
+    ax.set_xlabel("q1 [rad]")
+    ax.set_ylabel("q2 [rad]")
+    ax.set_zlabel("M(1,1) [kg m^2]")
+    ax.set_title(f"M(1,1) (armature incl.), q3..q7 at the path start; EKF m11 = {tuning.m11:.3f}")
+    files.append(save_figure_atomic(fig, out.file("m11_surface.png")))
+
+    # EKF
+    r = results.get("computed_torque/noisy")
+    if r is not None and "ekf_angle" in r.arrays:
+        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        tt = r.arrays["t"]
+        win = tt <= min(2.0, tt[-1])
+        axes[0].plot(tt[win], r.arrays["q_measured"][win, 0], ".", ms=1.5, color="0.6", label="measured")
+        axes[0].plot(tt[win], r.arrays["q"][win, 0], "k", lw=1.2, label="true")
+        axes[0].plot(tt[win], r.arrays["ekf_angle"][win], "tab:red", lw=1, label="EKF")
+        axes[0].set_ylabel("q1 [rad]")
+        axes[0].legend(fontsize=8)
+        axes[1].plot(tt[win], r.arrays["qd"][win, 0], "k", lw=1.2, label="true rate")
+        axes[1].plot(tt[win], r.arrays["ekf_rate"][win], "tab:red", lw=1, label="EKF rate")
+        axes[1].set_ylabel("qd1 [rad/s]")
+        axes[1].set_xlabel("t [s]")
+        axes[1].legend(fontsize=8)
+        fig.suptitle("joint-1 EKF (computed torque, noisy setting), first 2 s")
+        fig.tight_layout()
+        files.append(save_figure_atomic(fig, out.file("ekf_joint1.png")))
+
+    # error table
+    keys = [k for k in (f"{c}/{s}" for c in CONTROLLERS for s in SETTINGS) if k in results]
+    cells = [[f"{v:.2e}" for v in results[k].jae] + [f"{results[k].tae:.4f}",
+              "-" if STUDY_TAE.get(k) is None else f"{STUDY_TAE[k]:.4f}"] for k in keys]
+    fig, ax = plt.subplots(figsize=(13, 0.5 + 0.4 * len(keys)))
+    ax.axis("off")
+    tab = ax.table(cellText=cells, rowLabels=keys, colLabels=[f"JAE{j + 1}" for j in range(7)] + ["TAE", "study TAE"],
+                   loc="center")
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    ax.set_title("JAE per joint and TAE [rad], test model")
+    fig.tight_layout()
+    files.append(save_figure_atomic(fig, out.file("error_table.png")))
+    return files
 
 
 if __name__ == "__main__":

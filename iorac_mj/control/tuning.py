@@ -13,7 +13,10 @@ triple real pole ``-omega_i``: ``kd = 3 J omega - b``, ``kp = 3 J omega^2``,
 Metrics are computed on the loop with the filter and (optionally) a Pade model of the
 half-period zero-order-hold delay: rise time (10-90 %), 2 % settling time and overshoot of
 the closed-loop step response (``control.step_info``), gain and phase margins of the open
-loop (``control.stability_margins``).
+loop (``control.stability_margins(..., returnall=True)``). A PID on a (nearly) double
+integrator is conditionally stable: its phase is below -180 deg at low frequency, so there
+are two gain margins, the allowed increase (``gain_margin_db``, from the high-frequency
+phase crossover) and the allowed decrease (``lower_gain_margin_db``, negative).
 """
 
 from __future__ import annotations
@@ -95,7 +98,8 @@ class LoopMetrics:
     rise_time: float  # [s]
     settling_time: float  # [s]
     overshoot: float  # [%]
-    gain_margin_db: float  # [dB] (inf: none)
+    gain_margin_db: float  # [dB] allowed gain increase (inf: none)
+    lower_gain_margin_db: float  # [dB] allowed gain decrease (negative; -inf: none)
     phase_margin_deg: float  # [deg]
     crossover: float  # [rad/s]
 
@@ -121,14 +125,22 @@ def loop_metrics(plant: JointLinearModel, gains: PIDGains, names: Sequence[str],
             L = L * control.tf(num, den)
         T = control.feedback(L, 1)
         info = control.step_info(T, SettlingTimeThreshold=0.02)
-        gm, pm, _, _, wc, _ = control.stability_margins(L)
+        gms, pms, _, _, wcs, _ = control.stability_margins(L, returnall=True)
+        gms = np.asarray(gms, float)
+        up, low = gms[gms > 1], gms[(gms > 0) & (gms < 1)]
+        gm_up = float(20 * np.log10(up.min())) if up.size else float("inf")
+        gm_low = float(20 * np.log10(low.max())) if low.size else float("-inf")
+        # phase margin at the (last) gain crossover
+        k = int(np.argmax(wcs)) if len(wcs) else None
+        pm = float(pms[k]) if k is not None else float("inf")
+        wc = float(wcs[k]) if k is not None else float("nan")
         out.append(LoopMetrics(
             joint=names[j], inertia=float(plant.inertia[j]), damping=float(plant.damping[j]),
             kp=float(g.kp[j]), ki=float(g.ki[j]), kd=float(g.kd[j]), n_filter=float(g.n_filter[j]),
             rise_time=float(info["RiseTime"]), settling_time=float(info["SettlingTime"]),
             overshoot=float(info["Overshoot"]),
-            gain_margin_db=float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
-            phase_margin_deg=float(pm), crossover=float(wc),
+            gain_margin_db=gm_up, lower_gain_margin_db=gm_low,
+            phase_margin_deg=pm, crossover=wc,
         ))
     return out
 
@@ -136,13 +148,14 @@ def loop_metrics(plant: JointLinearModel, gains: PIDGains, names: Sequence[str],
 def format_table(rows: Sequence[LoopMetrics]) -> str:
     """Markdown table of :func:`loop_metrics`."""
     head = ("| joint | J [kg m^2] | b [N m s/rad] | kp | ki | kd | N [rad/s] | rise [s] | settling [s] "
-            "| overshoot [%] | GM [dB] | PM [deg] | w_c [rad/s] |")
-    lines = [head, "|" + "---|" * 13]
+            "| overshoot [%] | GM up [dB] | GM down [dB] | PM [deg] | w_c [rad/s] |")
+    lines = [head, "|" + "---|" * 14]
     for r in rows:
         gm = "inf" if not math.isfinite(r.gain_margin_db) else f"{r.gain_margin_db:.1f}"
+        gml = "-inf" if not math.isfinite(r.lower_gain_margin_db) else f"{r.lower_gain_margin_db:.1f}"
         lines.append(
             f"| {r.joint} | {r.inertia:.4g} | {r.damping:.3g} | {r.kp:.4g} | {r.ki:.4g} | {r.kd:.4g} | {r.n_filter:.4g} "
-            f"| {r.rise_time:.4f} | {r.settling_time:.4f} | {r.overshoot:.1f} | {gm} | {r.phase_margin_deg:.1f} | {r.crossover:.2f} |"
+            f"| {r.rise_time:.4f} | {r.settling_time:.4f} | {r.overshoot:.1f} | {gm} | {gml} | {r.phase_margin_deg:.1f} | {r.crossover:.2f} |"
         )
     return "\n".join(lines)
 

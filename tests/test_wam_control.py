@@ -1,0 +1,206 @@
+"""WAM controllers, tuning, EKF and the experiment's input checks."""
+
+from __future__ import annotations
+
+import json
+
+import control
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from iorac_mj.control._common import PIDGains
+from iorac_mj.control.computed_torque import STUDY_KD, STUDY_KP, ComputedTorque
+from iorac_mj.control.feedforward import FeedforwardPID
+from iorac_mj.control.pid import DecentralizedPID
+from iorac_mj.control.tuning import JointLinearModel, loop_metrics, pid_transfer_function, pole_placement_pid
+from iorac_mj.errors import ConfigError
+from iorac_mj.estimation.joint_ekf import STUDY_R, Joint1EKF, JointEKFController
+from iorac_mj.robots import wam
+from iorac_mj.sim import ArrayRecorder, Measurement, Reference, ReferenceSample, simulate
+
+Q_MID = np.array([0.2, 0.6, -0.3, 1.5, -0.5, 0.4, 0.3])
+
+
+def test_computed_torque_error_obeys_the_linear_error_equation():
+    """Exact model, no noise: e'' + Kd e' + Kp e = 0, compared with its analytic solution."""
+    h, duration = 1e-4, 1.0
+    e0 = np.array([0.02, -0.03, 0.04, 0.02, -0.05, 0.05, 0.05])
+    plant = wam.WamPlant(wam.NOMINAL, q0=Q_MID - e0, timestep=h)
+    ctrl = ComputedTorque(wam.load_model(wam.NOMINAL, timestep=h), STUDY_KP, STUDY_KD, period=h)
+    n = int(duration / h) + 1
+    t = np.arange(n) * h
+    ref = Reference(t, np.tile(Q_MID, (n, 1)), np.zeros((n, 7)), np.zeros((n, 7)))
+    rec = ArrayRecorder()
+    simulate(plant, ctrl, ref, control_every=1, first_tick=0, recorders=[rec], progress=False)
+    e = Q_MID - rec.arrays["q"]
+    wn = np.sqrt(STUDY_KP)
+    zeta = STUDY_KD / (2 * wn)
+    wd = wn * np.sqrt(1 - zeta**2)  # every study pair is underdamped
+    tt = rec.arrays["t"][:, None]
+    e_ref = e0 * np.exp(-zeta * wn * tt) * (np.cos(wd * tt) + zeta * wn / wd * np.sin(wd * tt))
+    # the remaining deviation is the O(h) zero-order hold / integrator error (6e-5 observed)
+    assert np.max(np.abs(e - e_ref)) < 2e-4 * np.max(np.abs(e0))
+    assert not ctrl.saturation.clipped_ticks.any()
+
+
+def test_feedforward_torque_is_inverse_dynamics_plus_feedback():
+    model = wam.load_model(wam.NOMINAL)
+    gains = PIDGains(kp=np.linspace(100, 10, 7), ki=np.linspace(50, 5, 7), kd=np.linspace(20, 1, 7), n_filter=100.0)
+    period = 0.0025
+    ctrl = FeedforwardPID(model, gains, period)
+    rng = np.random.default_rng(21)
+    q_d, qd_d, qdd_d = Q_MID, rng.normal(0, 0.5, 7), rng.normal(0, 1.0, 7)
+    q, qd = Q_MID + rng.normal(0, 0.01, 7), qd_d + rng.normal(0, 0.05, 7)
+    ctrl.reset(Measurement(0.0, q, qd))
+    # independent ID: M qdd + bias + damping qd (mj_fullM, qfrc_bias) and mj_inverse
+    other = wam.load_model(wam.NOMINAL)
+    d = mujoco.MjData(other)
+    d.qpos[:], d.qvel[:] = q_d, qd_d
+    mujoco.mj_forward(other, d)
+    M = np.zeros((7, 7))
+    mujoco.mj_fullM(other, d, M)
+    tau_id = M @ qdd_d + d.qfrc_bias + other.dof_damping * qd_d
+    d.qacc[:] = qdd_d
+    mujoco.mj_inverse(other, d)
+    np.testing.assert_allclose(d.qfrc_inverse, tau_id, atol=1e-10)
+    e, ed = q_d - q, qd_d - qd
+    out1 = ctrl.compute(Measurement(0.0, q, qd), ReferenceSample(0.0, q_d, qd_d, qdd_d))
+    np.testing.assert_allclose(out1.u, tau_id + gains.kp * e + gains.kd * ed, atol=1e-10)
+    np.testing.assert_allclose(out1.u_feedback, gains.kp * e + gains.kd * ed, atol=1e-12)
+    out2 = ctrl.compute(Measurement(period, q, qd), ReferenceSample(period, q_d, qd_d, qdd_d))
+    np.testing.assert_allclose(out2.u, tau_id + gains.kp * e + gains.kd * ed + period * gains.ki * e, atol=1e-10)
+
+
+def test_pid_filtered_derivative_and_anti_windup():
+    n, ts = 1, 1e-3
+    gains = PIDGains(kp=0.0, ki=0.0, kd=1.0, n_filter=50.0)
+    pid = DecentralizedPID(gains, ts)
+    slope = 0.3
+    out = []
+    for k in range(400):  # error ramp e = -slope t -> kd * D -> -slope (1 - exp(-N t))
+        out.append(pid.compute(Measurement(k * ts, np.array([slope * k * ts]), np.zeros(1)),
+                               ReferenceSample(k * ts, np.zeros(1), np.zeros(1), np.zeros(1))).u[0])
+    t = np.arange(400) * ts
+    np.testing.assert_allclose(out, -slope * (1 - np.exp(-50.0 * t)), atol=0.02 * slope)
+    # a constant error beyond what the torque limit can correct: the integral stays bounded
+    gains = PIDGains(kp=10.0, ki=100.0, kd=0.0, n_filter=10.0)
+    with_aw = DecentralizedPID(gains, ts, torque_limits=np.array([5.0]))
+    meas, ref = Measurement(0.0, np.zeros(1), np.zeros(1)), ReferenceSample(0.0, np.ones(1), np.zeros(1), np.zeros(1))
+    for _ in range(5000):
+        u = with_aw.compute(meas, ref).u
+    assert u[0] == 5.0 and with_aw.saturation.clipped_ticks[0] == 5000
+    assert abs(with_aw.integral[0]) < 5.0 + 10.0  # unprotected it would be ki * 5 s = 500
+    # after the error reverses, output leaves saturation quickly (no wind-up to unwind)
+    ref_back = ReferenceSample(0.0, -np.ones(1) * 0.1, np.zeros(1), np.zeros(1))
+    outs = [with_aw.compute(meas, ref_back).u[0] for _ in range(100)]
+    assert outs[20] < 5.0
+    with pytest.raises(ConfigError, match=r"kd\[0\]"):
+        DecentralizedPID(PIDGains(1.0, 1.0, -1.0, 10.0), ts)
+
+
+def test_pole_placement_and_python_control_metrics():
+    lin = JointLinearModel(np.array([1.3, 0.15]), np.array([1.2, 0.4]))
+    gains = pole_placement_pid(lin, np.array([10.0, 20.0]), n_ratio=10.0)
+    s = control.tf("s")
+    for j, w in enumerate((10.0, 20.0)):
+        C = gains.kp[j] + gains.ki[j] / s + gains.kd[j] * s  # unfiltered PID
+        poles = control.poles(control.feedback(C * lin.transfer_function(j), 1))
+        np.testing.assert_allclose(np.sort(poles.real), [-w] * 3, rtol=1e-3)
+        np.testing.assert_allclose(poles.imag, 0, atol=1e-3 * w)
+    rows = loop_metrics(lin, gains, ["a", "b"])
+    for j, row in enumerate(rows):  # phase margin by hand at |L(jw)| = 1
+        def L(w, j=j):
+            C = gains.kp[j] + gains.ki[j] / (1j * w) + gains.kd[j] * gains.n_filter[j] * 1j * w / (1j * w + gains.n_filter[j])
+            return C / (lin.inertia[j] * (1j * w) ** 2 + lin.damping[j] * 1j * w)
+        wc = brentq(lambda w: abs(L(w)) - 1.0, 1.0, 1e3)
+        pm = 180.0 + np.degrees(np.angle(L(wc)))
+        assert row.crossover == pytest.approx(wc, rel=1e-4)
+        assert row.phase_margin_deg == pytest.approx(pm, abs=1e-2)
+        assert 0 < row.rise_time < row.settling_time and row.overshoot > 0
+    tf = pid_transfer_function(1.0, 2.0, 3.0, 40.0)
+    assert abs(control.evalfr(tf, 2j) - (1 + 2 / 2j + 3 * 40 * 2j / (2j + 40))) < 1e-12
+
+
+def test_ekf_filters_the_study_noise():
+    """Synthetic joint-1 motion with the study's model; raw noise 0.0226 rad; the filtered
+    angle's RMS error is at least 4x smaller than the raw measurement's."""
+    dt, m11, n = 0.0005, 1.25, 12000
+    rng = np.random.default_rng(22)
+    t = np.arange(n) * dt
+    u = 2.0 * np.sin(2 * np.pi * 0.5 * t)
+    x = np.zeros((n, 2))
+    for k in range(n - 1):
+        x[k + 1] = [x[k, 0] + x[k, 1] * dt, x[k, 1] + u[k] / m11 * dt]
+    z = x[:, 0] + rng.normal(0.0, 0.0226, n)
+    ekf = Joint1EKF(dt, m11)
+    assert ekf.filter.R[0, 0] == STUDY_R
+    ekf.reset(z[0])
+    est = np.array([ekf.estimate] + [ekf.step(u[k - 1], z[k]) for k in range(1, n)])
+    tail = t > 0.5
+    rms_raw = np.sqrt(np.mean((z - x[:, 0])[tail] ** 2))
+    rms_ekf = np.sqrt(np.mean((est[tail, 0] - x[tail, 0]) ** 2))
+    assert rms_ekf < rms_raw / 4.0
+    with pytest.raises(ConfigError, match="measurement_var"):
+        Joint1EKF(dt, m11, measurement_var=-1.0)
+
+
+def test_ekf_wrapper_needs_the_observe_callback():
+    model = wam.load_model(wam.NOMINAL)
+    inner = ComputedTorque(model, period=0.0025)
+    wrapper = JointEKFController(inner, Joint1EKF(0.0005, 1.25))
+    meas = Measurement(0.0, Q_MID.copy(), np.zeros(7))
+    wrapper.reset(meas)
+    with pytest.raises(ConfigError, match="observe"):
+        wrapper.compute(meas, ReferenceSample(0.0, Q_MID, np.zeros(7), np.zeros(7)))
+    wrapper.observe(meas)
+    out = wrapper.compute(meas, ReferenceSample(0.0, Q_MID, np.zeros(7), np.zeros(7)))
+    assert out.extras["ekf_angle"] == pytest.approx(Q_MID[0], abs=1e-12)
+
+
+def test_plant_noise_saturation_and_bad_noise():
+    with pytest.raises(ConfigError, match="noise_std"):
+        wam.WamPlant(noise_std=-0.1, rng=np.random.default_rng(0))
+    with pytest.raises(ConfigError, match="Generator"):
+        wam.WamPlant(noise_std=0.02)
+    plant = wam.WamPlant(q0=Q_MID, noise_std=0.0226, rng=np.random.default_rng(5))
+    plant.reset()
+    q1 = np.array([plant.measure(0.0).q for _ in range(4000)])
+    assert np.std(q1[:, 0] - Q_MID[0]) == pytest.approx(0.0226, rel=0.05)
+    np.testing.assert_array_equal(q1[:, 1:], np.tile(Q_MID[1:], (4000, 1)))
+    plant.apply(np.array([100.0, 0, 0, 0, 0, 0, -2.0]))
+    np.testing.assert_allclose(plant.data.ctrl[[0, 6]], [62.6, -1.36])
+    assert plant.saturation.clipped_steps.tolist() == [1, 0, 0, 0, 0, 0, 1]
+
+
+def _run_cli(argv, capsys):
+    from experiments.wam_joint_control import main
+    from iorac_mj.cli import run_main
+
+    code = run_main(main, argv)
+    return code, capsys.readouterr()
+
+
+def test_cli_rejects_bad_noise_and_controllers(tmp_path, capsys):
+    out = tmp_path / "x"
+    code, cap = _run_cli(["--noise-std", "-1", "--out", str(out)], capsys)
+    assert code == 2 and cap.err.count("\n") == 1 and "noise-std" in cap.err and not out.exists()
+    code, cap = _run_cli(["--controllers", "lqr", "--out", str(out)], capsys)
+    assert code == 2 and "unknown controller 'lqr'" in cap.err and not out.exists()
+
+
+def test_cli_short_run_writes_the_cases(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, cap = _run_cli(["--duration", "1", "--no-mcap", "--no-figures", "--no-progress",
+                          "--controllers", "feedforward,computed_torque", "--out", str(out)], capsys)
+    assert code == 0, cap.err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["cases"]) == {"feedforward/clean", "feedforward/noisy", "computed_torque/clean", "computed_torque/noisy"}
+    for case in metrics["cases"].values():
+        assert len(case["JAE"]) == 7 and case["TAE"] == pytest.approx(sum(case["JAE"]))
+        assert np.isfinite(case["TAE"])
+    data = np.load(out / "computed_torque_noisy.npz")
+    ref, q = data["ref"], data["q"]
+    np.testing.assert_allclose(np.mean(np.abs(ref - q), axis=0), metrics["cases"]["computed_torque/noisy"]["JAE"], rtol=1e-12)
+    assert "ekf_angle" in data.files and (out / "pid_tuning.csv").exists()
