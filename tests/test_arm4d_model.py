@@ -343,17 +343,19 @@ _GEOMS = {"arm4d_base": "base_visual", "arm4d_link1": "link1_visual", "arm4d_lin
           "arm4d_link3": "link3_visual", "arm4d_link4": "link4_visual"}
 
 
-def test_generated_meshes_are_watertight_with_link_extents():
+def test_generated_meshes_are_watertight_with_link_extents(tmp_path):
     built = arm4d_meshes.build()
     assert set(built) == set(_GEOMS)
     for name, mesh in built.items():
         assert meshes.is_watertight(mesh), name
         assert mesh.signed_volume() > 0, name
         np.testing.assert_allclose(mesh.bounds(), arm4d_meshes.extents(name), rtol=0, atol=1e-12)
-        # the committed file is what the generator writes
+        # the committed file is up to date with the generator (python -m iorac_mj.assets.meshes)
         committed = meshes.read_stl(STL_DIR / f"{name}.stl")
         assert meshes.is_watertight(committed), name
         np.testing.assert_allclose(committed.bounds(), mesh.bounds(), rtol=0, atol=1e-7)
+        fresh = meshes.write_stl(tmp_path / f"{name}.stl", mesh, header=f"iorac_mj {name}")
+        assert fresh.read_bytes() == (STL_DIR / f"{name}.stl").read_bytes(), f"{name}.stl is stale"
 
 
 def test_model_places_generated_meshes_in_the_body_frames(original):
