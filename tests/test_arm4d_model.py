@@ -234,15 +234,21 @@ def test_world_positions_and_rotations_match_fixture(original):
                 )
 
 
-def test_plain_xml_equals_the_loader_with_true_parameters(original):
-    """arm4d.xml opened directly is the same plant as load() (the file holds TRUE)."""
-    plain = mujoco.MjModel.from_xml_path(str(arm4d.MODEL_FILES["original"]))
+@pytest.mark.parametrize("plant", arm4d.PLANTS)
+def test_plain_xml_equals_the_loader_with_the_original_digits(plant):
+    """The MJCF files opened directly hold the TRUE set with the original's full digits."""
+    plain = mujoco.MjModel.from_xml_path(str(arm4d.MODEL_FILES[plant]))
+    loaded = arm4d.load(plant, ORIGINAL_DIGITS)
     for s in STATES[:5]:
         q, qd, u = _state(s)
         d1, m1 = _forward(plain, q, qd, u)
-        d2, m2 = _forward(original, q, qd, u)
-        np.testing.assert_allclose(m1, m2, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(d1.qacc, d2.qacc, rtol=0, atol=1e-11)
+        d2, m2 = _forward(loaded, q, qd, u)
+        np.testing.assert_allclose(m1, m2, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(d1.qacc, d2.qacc, rtol=0, atol=1e-12)
+    for s in STATES[:3] if plant == "original" else ():
+        d1, m1 = _forward(plain, *_state(s))
+        np.testing.assert_allclose(m1, s["M"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(d1.qacc, s["qdd"], rtol=0, atol=1e-12)
 
 
 def test_loader_writes_other_parameter_sets(original):

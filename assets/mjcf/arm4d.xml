@@ -36,7 +36,9 @@
   The physically consistent arm (mass and inertia at the COM, ordinary gravity) is
   arm4d_rigid.xml. iorac_mj.robots.arm4d.load() edits masses, COMs, inertias and the
   eps bodies from a parameter set; the values below are the spec's TRUE set (section 3),
-  with fullinertia = "Ixx Iyy Izz Ixy Ixz Iyz" exactly as listed (no sign flips).
+  with fullinertia = "Ixx Iyy Izz Ixy Ixz Iyz" as listed (no sign flips), and for links 3
+  and 4 with the original's full digits (CAD / 4: the spec's table rounds I3xx, I3zz,
+  I3xy, I4xx, I4zz, I4xy to 10 digits; the fixture needs the 11th to agree to 1e-13).
   Meshes are visual only (generated: python -m iorac_mj.assets.meshes); they carry no mass.
 -->
 <mujoco model="arm4d">
@@ -92,7 +94,7 @@
           </body>
 
           <body name="link3" pos="0.075 0.16 0" gravcomp="1">
-            <inertial pos="0 0 0" mass="6.31975" fullinertia="0.3918044348 0.1119650765 0.4586326058 -0.1140621913 0.00142785825 -0.00287228875"/>
+            <inertial pos="0 0 0" mass="6.31975" fullinertia="0.39180443475 0.1119650765 0.45863260575 -0.11406219125 0.00142785825 -0.00287228875"/>
             <joint name="j3" axis="0 1 0"/>
             <geom name="link3_visual" class="visual" mesh="arm4d_link3" rgba="0 1 0 0.75"/>
             <site name="com3" pos="-0.03462 0.09624 0.001515"/>
@@ -106,7 +108,7 @@
             </body>
 
             <body name="link4" pos="-0.075 0.21 0" gravcomp="1">
-              <inertial pos="0 0 0" mass="5.1755" fullinertia="0.9026059263 0.1809988955 1.061585979 0.3275045753 -0.00365561925 -0.00573813925"/>
+              <inertial pos="0 0 0" mass="5.1755" fullinertia="0.90260592625 0.1809988955 1.06158597875 0.32750457525 -0.00365561925 -0.00573813925"/>
               <joint name="j4" axis="1 0 0"/>
               <geom name="link4_visual" class="visual" mesh="arm4d_link4" rgba="1 0 0 0.75"/>
               <site name="com4" pos="0.08243 0.16204 -0.00266"/>

@@ -6,7 +6,8 @@
   the COM c_k, and MuJoCo's own gravity (0, 0, -9.81) acts there. This is NOT the plant of
   the study (arm4d.xml reproduces the original equations, where mass and inertia sit at the
   joint point and only the weight acts at the COM); use it to see how much the original's
-  inconsistency matters. Values: the spec's TRUE set (arm4d.md section 3); the loader
+  inconsistency matters. Values: the spec's TRUE set (arm4d.md section 3, links 3 and 4
+  with the original's full digits, see arm4d.xml); the loader
   iorac_mj.robots.arm4d.load(plant="rigid", params=...) can replace them.
 -->
 <mujoco model="arm4d_rigid">
@@ -56,7 +57,7 @@
           <site name="com2" pos="-0.014562 0.085009 0.007247"/>
 
           <body name="link3" pos="0.075 0.16 0">
-            <inertial pos="-0.03462 0.09624 0.001515" mass="6.31975" fullinertia="0.3918044348 0.1119650765 0.4586326058 -0.1140621913 0.00142785825 -0.00287228875"/>
+            <inertial pos="-0.03462 0.09624 0.001515" mass="6.31975" fullinertia="0.39180443475 0.1119650765 0.45863260575 -0.11406219125 0.00142785825 -0.00287228875"/>
             <joint name="j3" axis="0 1 0"/>
             <geom name="link3_visual" class="visual" mesh="arm4d_link3" rgba="0 1 0 0.75"/>
             <site name="com3" pos="-0.03462 0.09624 0.001515"/>
@@ -67,7 +68,7 @@
             <site name="tet3_4" class="tetrahedron" pos="-0.0783155 0.366225 0.007857"/>
 
             <body name="link4" pos="-0.075 0.21 0">
-              <inertial pos="0.08243 0.16204 -0.00266" mass="5.1755" fullinertia="0.9026059263 0.1809988955 1.061585979 0.3275045753 -0.00365561925 -0.00573813925"/>
+              <inertial pos="0.08243 0.16204 -0.00266" mass="5.1755" fullinertia="0.90260592625 0.1809988955 1.06158597875 0.32750457525 -0.00365561925 -0.00573813925"/>
               <joint name="j4" axis="1 0 0"/>
               <geom name="link4_visual" class="visual" mesh="arm4d_link4" rgba="1 0 0 0.75"/>
               <site name="com4" pos="0.08243 0.16204 -0.00266"/>
