@@ -51,10 +51,10 @@ def atan2_cs(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     """
     if not (np.iscomplexobj(y) or np.iscomplexobj(x)):
         return np.arctan2(y, x)
-    y = np.asarray(y, dtype=complex)
-    x = np.asarray(x, dtype=complex)
+    y = y if np.iscomplexobj(y) else np.asarray(y, dtype=complex)
+    x = x if np.iscomplexobj(x) else np.asarray(x, dtype=complex)
     yr, yi, xr, xi = y.real, y.imag, x.real, x.imag
-    return np.arctan2(yr, xr) + 1j * (xr * yi - yr * xi) / (xr * xr + yr * yr)
+    return np.arctan2(yr, xr) + 1j * ((xr * yi - yr * xi) / (xr * xr + yr * yr))
 
 
 def arcsin_cs(s: np.ndarray) -> np.ndarray:
@@ -141,8 +141,24 @@ _YPR_QUAT = np.array(
 )  # [8, 4]
 
 
+def _form(tensor: np.ndarray, operand: np.ndarray) -> np.ndarray:
+    """The tensor in the operand's dtype (complex copies cached: complex @ complex runs
+    through BLAS, mixed dtypes do not)."""
+    if np.iscomplexobj(operand):
+        cached = _COMPLEX_FORMS.get(id(tensor))
+        if cached is None:
+            cached = _COMPLEX_FORMS[id(tensor)] = tensor.astype(complex)
+        return cached
+    return tensor
+
+
+_COMPLEX_FORMS: dict[int, np.ndarray] = {}
+
+
 def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise outer product flattened over the last two axes: ``[..., n·m]``."""
+    if a.ndim == 2:
+        return (a[:, :, None] * b[:, None, :]).reshape(a.shape[0], -1)
     return (a[..., :, None] * b[..., None, :]).reshape(*a.shape[:-1], a.shape[-1] * b.shape[-1])
 
 
@@ -152,7 +168,8 @@ def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p ⊗ q`` of ``[..., 4]`` arrays (w first); ``R(p⊗q) = R(p) R(q)``."""
     p, q = np.asarray(p), np.asarray(q)
-    return _outer(p, q) @ _HAMILTON
+    o = _outer(p, q)
+    return o @ _form(_HAMILTON, o)
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -166,7 +183,10 @@ _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     """``q / sqrt(q·q)`` (analytic: ``sqrt`` of the plain sum of squares, no modulus)."""
     q = np.asarray(q)
-    return q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    return q / np.sqrt((q * q) @ _form(_ONES4, q))[..., None]
+
+
+_ONES4 = np.ones(4)
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -175,7 +195,8 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     Homogeneous form (``R_11 = w² + x² − y² − z²`` ...), equal to the usual
     ``1 − 2(y² + z²)`` form on unit quaternions."""
     q = np.asarray(q)
-    return (_outer(q, q) @ _ROTATION).reshape(*q.shape[:-1], 3, 3)
+    o = _outer(q, q)
+    return (o @ _form(_ROTATION, o)).reshape(*q.shape[:-1], 3, 3)
 
 
 # ---------------------------------------------------------------------------------------
@@ -188,7 +209,8 @@ def ypr_to_quat(v: np.ndarray) -> np.ndarray:
     half = 0.5 * v
     c, s = np.cos(half), np.sin(half)
     e = np.stack((c, s), axis=-1)  # [..., 3, 2]
-    return _outer(_outer(e[..., 0, :], e[..., 1, :]), e[..., 2, :]) @ _YPR_QUAT
+    o = _outer(_outer(e[..., 0, :], e[..., 1, :]), e[..., 2, :])
+    return o @ _form(_YPR_QUAT, o)
 
 
 def ypr_to_mat(v: np.ndarray) -> np.ndarray:
@@ -203,11 +225,12 @@ def quat_to_ypr(q: np.ndarray) -> np.ndarray:
     [-π/2, π/2]); inverse of :func:`ypr_to_quat` away from the gimbal lock |v2| = π/2.
     """
     q = np.asarray(q)
-    f = _outer(q, q) @ _YPR_FORMS
+    o = _outer(q, q)
+    f = o @ _form(_YPR_FORMS, o)
     out = np.empty(q.shape[:-1] + (3,), dtype=f.dtype)
-    out[..., 0] = atan2_cs(f[..., 0], f[..., 1])
+    # both atan2 angles in one call: forms 0/1 give the x angle, 3/4 the z angle
+    out[..., ::2] = atan2_cs(f[..., 0::3], f[..., 1::3])
     out[..., 1] = arcsin_cs(f[..., 2])
-    out[..., 2] = atan2_cs(f[..., 3], f[..., 4])
     return out
 
 

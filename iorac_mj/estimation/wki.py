@@ -369,17 +369,18 @@ class WristKinematicsEKF(ExtendedKalmanFilter):
         u = np.empty(INPUT_SIZE)
         u[_QMEAS] = q_meas
         u[_DMEAS] = d_meas
-        if not np.all(np.isfinite(u)):
+        if not math.isfinite(float(u.sum())):  # any NaN/inf makes the sum non-finite
             raise ConfigError(f"WKI: non-finite IMU measurement at filter step {self.steps}: {u}")
         self.u = u
         # prediction: Jacobians at the previous posterior and the current input
         self._x_predicted, F, F_v = self.prediction_jacobians(self.x, u)
         self.F = F
-        self.Q = F_v @ self._input_Q @ F_v.T + self._Q_b
+        # Q and R are scalar multiples of I (WkiSettings): F_v Q F_vᵀ = q F_v F_vᵀ
+        self.Q = self.settings.input_noise * (F_v @ F_v.T) + self._Q_b
         self.predict()
         # observation at the prior
         y, H, H_w = self.observation_jacobians(self.x, u)
-        R = H_w @ self._input_R @ H_w.T + self._R_b
+        R = self.settings.observation_input_noise * (H_w @ H_w.T) + self._R_b
         # the observation's true value is 0: z = 0, residual 0 - y  ->  x = x⁻ - K y(x⁻)
         self.update(self._zero_z, HJacobian=lambda _x: H, Hx=lambda _x: y, R=R)
         # post-processing: quat0 back onto the unit sphere
