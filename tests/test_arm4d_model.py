@@ -251,18 +251,23 @@ def test_plain_xml_equals_the_loader_with_the_original_digits(plant):
         np.testing.assert_allclose(d1.qacc, s["qdd"], rtol=0, atol=1e-12)
 
 
-def test_loader_writes_other_parameter_sets(original):
-    """A heavier link 2 (mass x2, COM moved) must change M and gravity like the equations say."""
+@pytest.mark.parametrize("plant", arm4d.PLANTS)
+def test_loader_writes_other_parameter_sets(plant):
+    """A heavier link 2 (mass x2, COM moved), a lighter link 4 with another tensor, and
+    other damping: M and q̈ must follow the equations."""
     link2 = arm4d.TRUE.links[1]
     heavy = dataclasses.replace(
         arm4d.TRUE, name="heavy",
         links=(arm4d.TRUE.links[0], arm4d.LinkInertial(2 * link2.mass, (0.05, 0.1, 0.0), link2.inertia),
-               arm4d.TRUE.links[2], arm4d.TRUE.links[3]),
+               arm4d.TRUE.links[2], arm4d.LinkInertial(2.0, (0.01, 0.1, 0.02), (0.05, 0.04, 0.03, 0.01, 0.0, -0.005))),
+        damping=0.05,
     )
-    model = arm4d.load("original", heavy)
+    model = arm4d.load(plant, heavy)
     for s in STATES[:5]:
         q, qd, u = _state(s)
-        m_ref, _, _, qdd_ref = spec_dynamics(q, qd, u, heavy)
+        # the reference uses the module's damping constant: fold the difference into u
+        u_ref = u - (heavy.damping - DAMPING) * qd
+        m_ref, _, _, qdd_ref = spec_dynamics(q, qd, u_ref, heavy, rigid=plant == "rigid")
         data, m_mat = _forward(model, q, qd, u)
         np.testing.assert_allclose(m_mat, m_ref, rtol=0, atol=1e-10)
         np.testing.assert_allclose(data.qacc, qdd_ref, rtol=0, atol=1e-10)
