@@ -455,13 +455,14 @@ def run_experiment(scenario: str, argv: Sequence[str] | None = None) -> int:
         written.append(cli.write_json_atomic(out.file("metrics.json"), metrics))
         written += figures(config, results, out)
         title = f"{parser.prog}: tracking errors (duration {config.duration:g} s, fidelity {config.fidelity}, plant {config.plant})"
-        cli.print_summary(out.path, title, summary_rows(results))
+        print(f"\n{title}")
+        print(cli.format_table(summary_rows(results)))
         if scenario != "disturbance":
             print("\nparameter estimates at the end of the run")
             print(cli.format_table(estimate_rows(results[0])))
         print(f"\noutputs in {out.path.resolve()}")
         for f in written:
-            print(f"  {Path(f).relative_to(out.path.resolve()) if Path(f).is_absolute() else Path(f).name}")
+            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
         print(f"wall time: " + ", ".join(f"{r.controller} {r.wall_time:.1f} s" for r in results))
     return 0
 
