@@ -257,3 +257,22 @@ def test_mass_matrix_and_gravity_against_independent_dh_computation(model):
         eps = 1e-6
         grad = np.array([(potential(q + eps * e) - potential(q - eps * e)) / (2 * eps) for e in np.eye(7)])
         np.testing.assert_allclose(data.qfrc_bias, grad, atol=1e-7)
+
+
+# ---- visual meshes ----------------------------------------------------------------------
+def test_meshes_are_watertight_and_committed_files_match():
+    from iorac_mj.assets import meshes, wam_meshes
+    from iorac_mj.paths import STL_DIR
+
+    built = wam_meshes.build()
+    assert set(built) == {"wam_base"} | {f"wam_link{i}" for i in range(1, 8)}
+    for name, mesh in built.items():
+        assert meshes.is_watertight(mesh), name
+        assert mesh.signed_volume() > 0, name
+        stored = meshes.read_stl(STL_DIR / f"{name}.stl")
+        np.testing.assert_allclose(stored.bounds(), mesh.bounds(), atol=1e-6, err_msg=name)
+    # the upper-arm tube spans the shoulder-elbow offset of the DH table (d3 = 0.55 m)
+    lo, hi = built["wam_link3"].bounds()
+    assert lo[1] < 0.0 and hi[1] > 0.40
+    # the forearm tube reaches towards the wrist centre (d5 = 0.30 m)
+    assert built["wam_link4"].bounds()[1, 2] > 0.24
