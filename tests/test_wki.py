@@ -292,6 +292,39 @@ def test_controller_state_from_ekf_and_gyro():
     np.testing.assert_allclose(controller_wrist_state(initial_state(), np.zeros(3)).constraint_gradient, [0, 0, -0.5], atol=1e-15)
 
 
+def test_measurements_and_controller_state_from_the_tawe_model():
+    """On the TAWE MuJoCo model (iorac_mj.robots.tawe) put on its constraint manifold: the
+    IMU input built from its IMU1/IMU2 sites equals the spec kinematics written here, and
+    the controller-state map (κ from the measurement with the true alignment, rates from the
+    IMU2 site's angular velocity in its own frame = a gyro) gives the model's own study
+    coordinates and rates."""
+    from iorac_mj.robots import tawe
+
+    model = tawe.load()
+    data = mujoco.MjData(model)
+    imu1, imu2 = model.site("IMU1").id, model.site("IMU2").id
+    for rud, fe, rud_dot, fe_dot in [(0.3, -0.4, 0.8, -1.2), (-0.2, 0.5, -0.6, 0.9)]:
+        tawe.set_wrist_state(model, data, rud, fe, rud_dot, fe_dot)
+        mujoco.mj_forward(model, data)
+        quats = []
+        for site in (imu1, imu2):
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+            quats.append(quat)
+        q_meas, d_meas = imu_measurement(data.site_xpos[imu1], quats[0], data.site_xpos[imu2], quats[1])
+        q_study, qd_study = tawe.study_state(model, data)
+        # spec kinematics with the model's (q_RUD, q_FE, q_SP): R_IMU2 = R_base R_w
+        r_w = Rotation.from_euler("ZYX", q_study[[0, 2, 1]])
+        np.testing.assert_allclose(d_meas, L11 + (R_BASE * r_w).apply(L12), atol=1e-12)
+        assert (Rotation.from_quat(q_meas, scalar_first=True).inv() * (R_BASE * r_w)).magnitude() < 1e-9
+        gyro = np.empty(6)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, imu2, gyro, 1)
+        x = true_state(ypr_of(R_BASE.inv() * Rotation.from_quat(q_meas, scalar_first=True)), 0.5)
+        est = controller_wrist_state(x, gyro[:3])
+        np.testing.assert_allclose(est.q_wrist, q_study[:3], atol=1e-9)
+        np.testing.assert_allclose(est.qd_wrist, qd_study[:3], atol=1e-9)
+
+
 def test_imu_measurement_from_poses():
     rng = np.random.default_rng(8)
     r1 = Rotation.from_euler("ZYX", [0.3, -0.2, 0.1])
