@@ -61,8 +61,6 @@ import mcap
 import mujoco
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
-from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
-from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointState_pb2 import JointState
@@ -74,8 +72,6 @@ from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
-from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
 from mcap.writer import CompressionType
@@ -411,6 +407,8 @@ class McapRecorder:
         epoch_ns: Unix time [ns] of simulated time zero.
         geom_groups: geom groups drawn in ``/scene`` (MuJoCo shows 0-2 by default).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
+        scene_bytes_per_second: budget for re-sending ``/scene`` [bytes per simulated
+            second]; a larger scene is re-sent less often (a WARNING in ``/log`` says so).
     """
 
     def __init__(
@@ -425,6 +423,7 @@ class McapRecorder:
         epoch_ns: int = DEFAULT_EPOCH_NS,
         geom_groups: Sequence[int] = (0, 1, 2),
         compression: str = "zstd",
+        scene_bytes_per_second: float = 1e6,
     ):
         self.path = Path(path)
         self.tf_rate = tf_rate
@@ -432,6 +431,9 @@ class McapRecorder:
         if not (isinstance(scene_period, (int, float)) and scene_period > 0):
             raise ConfigError(f"scene_period must be a positive number of seconds, got {scene_period!r}")
         self.scene_period = float(scene_period)
+        if not (isinstance(scene_bytes_per_second, (int, float)) and scene_bytes_per_second > 0):
+            raise ConfigError(f"scene_bytes_per_second must be positive, got {scene_bytes_per_second!r}")
+        self.scene_bytes_per_second = float(scene_bytes_per_second)
         self.markers = list(markers or ())
         for mk in self.markers:
             if not isinstance(mk, (SiteMarkers, ReferencePointMarker)):
@@ -462,6 +464,13 @@ class McapRecorder:
         else:
             self._write_log(self._last_ns, _LOG_LEVELS[level], message)
 
+    def validate(self, model: mujoco.MjModel) -> None:
+        """Check the markers against a model before a run (raises ConfigError)."""
+        build_scene_entities(model, self.geom_groups, [m for m in self.markers if isinstance(m, SiteMarkers)])
+        for mk in self.markers:
+            if isinstance(mk, ReferencePointMarker):
+                _name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
+
     # -- Recorder protocol ---------------------------------------------------------------
     def start(self, info: Any) -> None:
         plant = info.plant
@@ -472,7 +481,6 @@ class McapRecorder:
         self._h = h
         self._tf_every = _every(self.tf_rate, h, "tf_rate")
         self._est_every = _every(self.estimates_rate, h, "estimates_rate")
-        self._scene_every = max(1, int(round(self.scene_period / h)))
         self._frames = body_frame_names(model)
         self._coord_names = [str(n) for n in info.coordinate_names]
         self._param_names = [str(n) for n in info.parameter_names]
@@ -488,6 +496,16 @@ class McapRecorder:
         ref_markers = [m for m in self.markers if isinstance(m, ReferencePointMarker)]
         entities, scene_warnings = build_scene_entities(model, self.geom_groups, site_markers)
         self._scene = SceneUpdate(entities=entities)
+        # A scene of big CAD meshes re-sent every second would dominate the file: stretch
+        # the period so that re-sending costs at most scene_bytes_per_second.
+        scene_bytes = self._scene.ByteSize()
+        period = max(self.scene_period, scene_bytes / self.scene_bytes_per_second)
+        self._scene_every = max(1, int(round(period / h)))
+        if period > self.scene_period:
+            scene_warnings.append(
+                f"the scene is {scene_bytes / 1e6:.1f} MB: re-sent every {self._scene_every * h:g} s "
+                f"instead of every {self.scene_period:g} s"
+            )
         self._ref_markers = []
         for mk in ref_markers:
             sid = _name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
@@ -560,6 +578,7 @@ class McapRecorder:
             self._channels[topic] = w.register_channel(topic, "protobuf", schema_ids[name])
             self.message_counts[topic] = 0
         self._seq = {topic: 0 for topic in self._channels}
+        self._prebuild()
 
     def record(self, sample: Any) -> None:
         k = sample.index
@@ -630,16 +649,13 @@ class McapRecorder:
     def _write_tf(self, sample: Any, t_ns: int, stamp: timestamp_pb2.Timestamp) -> None:
         xpos, xquat = self._poses(sample)
         pos, quat = xpos.tolist(), xquat.tolist()
-        frames = self._frames
-        msg = FrameTransforms(transforms=[
-            FrameTransform(
-                timestamp=stamp, parent_frame_id=WORLD_FRAME, child_frame_id=frames[b],
-                translation=Vector3(x=pos[b][0], y=pos[b][1], z=pos[b][2]),
-                rotation=Quaternion(x=quat[b][1], y=quat[b][2], z=quat[b][3], w=quat[b][0]),
-            )
-            for b in range(1, len(frames))
-        ])
-        self._write(TOPIC_TF, msg, t_ns)
+        sec, nsec = stamp.seconds, stamp.nanos
+        for b, tf in enumerate(self._tf_items, start=1):  # prebuilt: only numbers change
+            tf.timestamp.seconds, tf.timestamp.nanos = sec, nsec
+            p, qt, tr, rot = pos[b], quat[b], tf.translation, tf.rotation
+            tr.x, tr.y, tr.z = p
+            rot.w, rot.x, rot.y, rot.z = qt
+        self._write(TOPIC_TF, self._tf_msg, t_ns)
 
     def _write_reference_markers(self, sample: Any, t_ns: int, stamp: timestamp_pb2.Timestamp) -> None:
         m, kin = self._model, self._ref_kin
@@ -661,31 +677,67 @@ class McapRecorder:
                             size=Vector3(x=d, y=d, z=d), color=_color(mk.rgba))
         self._write(TOPIC_MARKERS, update, t_ns)
 
-    def _write_control(self, sample: Any, t_ns: int) -> None:
-        stamp = timestamp_pb2.Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
+    def _prebuild(self) -> None:
+        """Messages written on every tick are built once; ticks only set their numbers
+        (4x faster than constructing them)."""
+        self._tf_msg = FrameTransforms(transforms=[
+            FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=name) for name in self._frames[1:]
+        ])
+        self._tf_items = list(self._tf_msg.transforms)
         names = self._coord_names
-        q, qd = sample.q.tolist(), sample.qd.tolist()
-        u = sample.u.tolist()
-        effort = u if len(u) == len(q) else None
-        joints = [JointState(name=names[j], position=q[j], velocity=qd[j],
-                             **({"effort": effort[j]} if effort is not None else {}))
-                  for j in range(len(q))]
-        self._write(TOPIC_JOINT_STATES, JointStates(timestamp=stamp, joints=joints), t_ns)
+        self._js_msg = JointStates(joints=[JointState(name=n) for n in names])
+        self._js_items = list(self._js_msg.joints)
+        self._ref_msg = JointStates(joints=[JointState(name=n) for n in names])
+        self._ref_items = list(self._ref_msg.joints)
+        self._ctl_msg = ControlState(joint_names=names)
+        self._est_msg = ParameterEstimates(parameters=[
+            ParameterEstimate(name=n, **({"true_value": self._true[i]} if self._true else {}))
+            for i, n in enumerate(self._param_names)
+        ])
+        self._est_items = list(self._est_msg.parameters)
+
+    def _write_control(self, sample: Any, t_ns: int) -> None:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        q, qd, u = sample.q.tolist(), sample.qd.tolist(), sample.u.tolist()
+        n = len(self._js_items)
+        if len(q) != n:
+            raise ConfigError(f"the plant measures {len(q)} coordinates but names {n} ({', '.join(self._coord_names)})")
+        with_effort = len(u) == n
+        msg = self._js_msg
+        msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
+        for j, js in enumerate(self._js_items):
+            js.position, js.velocity = q[j], qd[j]
+            if with_effort:
+                js.effort = u[j]
+        self._write(TOPIC_JOINT_STATES, msg, t_ns)
+
         ref = sample.ref
         r, rd, rdd = ref.r.tolist(), ref.rd.tolist(), ref.rdd.tolist()
-        rjoints = [JointState(name=names[j] if j < len(names) else f"r{j}", position=r[j],
-                              velocity=rd[j], acceleration=rdd[j]) for j in range(len(r))]
-        self._write(TOPIC_REFERENCE, JointStates(timestamp=stamp, joints=rjoints), t_ns)
-        cts = _CustomTimestamp(seconds=stamp.seconds, nanos=stamp.nanos)
-        msg = ControlState(
-            timestamp=cts, joint_names=names,
-            tracking_error=(sample.q - ref.r).tolist() if len(q) == len(r) else [],
-            feedback_torque=sample.u_feedback.tolist(), input=u,
-            disturbance=np.asarray(sample.disturbance, dtype=float).tolist(),
-        )
+        msg = self._ref_msg
+        msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
+        if len(r) == n:
+            for j, js in enumerate(self._ref_items):
+                js.position, js.velocity, js.acceleration = r[j], rd[j], rdd[j]
+        else:  # a reference in other coordinates than the measurement: unnamed entries
+            del msg.joints[:]
+            msg.joints.extend(JointState(name=f"r{j}", position=r[j], velocity=rd[j], acceleration=rdd[j])
+                              for j in range(len(r)))
+        self._write(TOPIC_REFERENCE, msg, t_ns)
+
+        msg = self._ctl_msg
+        msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
+        msg.tracking_error[:] = (sample.q - ref.r).tolist() if len(r) == n else []
+        msg.feedback_torque[:] = sample.u_feedback.tolist()
+        msg.input[:] = u
+        msg.disturbance[:] = np.asarray(sample.disturbance, dtype=float).tolist()
+        msg.ClearField("lyapunov")
+        del msg.diagnostics[:]
         for key, value in sample.extras.items():
             if key == "lyapunov":
                 msg.lyapunov = float(value)
+                continue
+            if isinstance(value, (float, int)) and not isinstance(value, bool):
+                msg.diagnostics.add(name=key, value=float(value))
                 continue
             arr = np.asarray(value)
             if arr.dtype.kind not in "biuf":
@@ -698,13 +750,13 @@ class McapRecorder:
         self._write(TOPIC_CONTROL, msg, t_ns)
 
     def _write_estimates(self, sample: Any, t_ns: int) -> None:
-        cts = _CustomTimestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
+        msg = self._est_msg
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         p = np.asarray(sample.p_hat, dtype=float).tolist()
-        true = self._true
-        msg = ParameterEstimates(timestamp=cts, parameters=[
-            ParameterEstimate(name=n, estimate=p[i], **({"true_value": true[i]} if true else {}))
-            for i, n in enumerate(self._param_names)
-        ])
+        if len(p) != len(self._est_items):
+            raise ConfigError(f"the controller reports {len(p)} estimates for {len(self._est_items)} parameter names")
+        for item, value in zip(self._est_items, p):
+            item.estimate = value
         self._write(TOPIC_ESTIMATES, msg, t_ns)
 
     def _mujoco_warnings(self) -> list[str]:

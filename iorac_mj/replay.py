@@ -36,7 +36,7 @@ from iorac_mj.errors import UserError
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from iorac_mj.foxglove import METADATA_NAME, TOPIC_TF, WORLD_FRAME, body_frame_names, model_name  # noqa: E402
+from iorac_mj.foxglove import METADATA_NAME, TOPIC_TF, body_frame_names, model_name  # noqa: E402
 from iorac_mj.paths import PROJECT_ROOT  # noqa: E402
 
 

@@ -258,6 +258,19 @@ def test_log_messages_and_metadata(run):
     assert json.loads(run_meta["body_names"]) == ["world", "link1", "link2"]
 
 
+def test_a_big_scene_is_re_sent_less_often(tmp_path):
+    plant = TwoLinkPlant(write_model(tmp_path))
+    rec = McapRecorder(tmp_path / "big.mcap", scene_bytes_per_second=500.0)
+    simulate(plant, AdaptivePD(), sine_reference(2.0), recorders=[rec], progress=False)
+    decoded = _decoded(tmp_path / "big.mcap")
+    scene = [msg for t, _, _, msg in decoded if t == "/scene"]
+    size = scene[0].ByteSize()
+    period = round(size / 500.0 / H) * H  # whole plant steps
+    assert period > 1.0
+    assert len(scene) == int(2.0 / period) + 1
+    assert any("re-sent every" in msg.message and msg.level == 3 for t, _, _, msg in decoded if t == "/log")
+
+
 def test_same_run_gives_byte_identical_file(tmp_path):
     a, _, _ = _run(tmp_path, "a.mcap", duration=0.5)
     b, _, _ = _run(tmp_path, "b.mcap", duration=0.5)

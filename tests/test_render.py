@@ -135,3 +135,18 @@ def test_replay_bad_input(live, tmp_path, capsys):
     longer.write_text(TWO_LINK_XML.replace('<body name="link2" pos="0.3 0 0">', '<body name="link2" pos="0.35 0 0">'))
     assert "another model" in _replay_error(capsys, [log, "--video", str(out), "--model", str(longer)])
     assert not out.exists() and not list(tmp_path.glob(".*partial"))
+
+
+def test_replay_command_line_exit_code(tmp_path):
+    import subprocess
+    import sys
+
+    from iorac_mj.paths import PROJECT_ROOT
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "iorac_mj.replay", str(tmp_path / "missing.mcap"), "--video", str(tmp_path / "x.mp4")],
+        cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+    assert not (tmp_path / "x.mp4").exists()
