@@ -36,6 +36,7 @@ from iorac_mj.estimation.wki import (
     observe,
     predict_state,
     wrist_constraint,
+    write_wrist_kinematics,
 )
 from iorac_mj.rotations import (
     complex_step_jacobian,
@@ -323,6 +324,35 @@ def test_measurements_and_controller_state_from_the_tawe_model():
         est = controller_wrist_state(x, gyro[:3])
         np.testing.assert_allclose(est.q_wrist, q_study[:3], atol=1e-9)
         np.testing.assert_allclose(est.qd_wrist, qd_study[:3], atol=1e-9)
+
+
+def test_estimated_kinematics_written_into_a_controller_model():
+    """Estimates (made-up, far from the truth) written into a TAWE model: its IMU2 site sits
+    at dd0 + R(quat0) R_w dd1 with the wrist base at quat0, and the parameter-set copy carries
+    them in the spec's entries 7–12 and 27–29."""
+    from iorac_mj.robots import tawe
+
+    model = tawe.load()
+    data = mujoco.MjData(model)
+    x = initial_state()
+    x[QUAT0] = ypr_to_quat(np.array([0.1, -0.2, 0.3]))
+    x[DD0] = [0.01, 0.05, -0.03]
+    x[DD1] = [0.002, 0.07, 0.01]
+    x[KAPPA] = [0.0, 0.0, 0.0]
+    est = controller_wrist_state(x, np.zeros(3))
+    write_wrist_kinematics(model, est)
+    tawe.set_wrist_state(model, data, 0.25, -0.3)
+    mujoco.mj_kinematics(model, data)
+    q_study, _ = tawe.study_state(model, data)
+    r_w = Rotation.from_euler("ZYX", q_study[[0, 2, 1]])
+    r_base = Rotation.from_quat(x[QUAT0], scalar_first=True)
+    np.testing.assert_allclose(data.site_xpos[model.site("IMU2").id], x[DD0] + (r_base * r_w).apply(x[DD1]), atol=1e-12)
+    imu2 = Rotation.from_matrix(data.site_xmat[model.site("IMU2").id].reshape(3, 3))
+    assert (imu2.inv() * r_base * r_w).magnitude() < 1e-9
+    vec = est.apply_to(tawe.CONTROLLER_WKI).vector()
+    np.testing.assert_allclose(vec[6:9], x[DD0], atol=0)
+    np.testing.assert_allclose(vec[9:12], x[DD1], atol=0)
+    np.testing.assert_allclose(vec[26:29], [0.1, -0.2, 0.3], atol=1e-14)
 
 
 def test_imu_measurement_from_poses():

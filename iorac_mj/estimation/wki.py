@@ -47,7 +47,7 @@ Implementation notes:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -88,6 +88,7 @@ __all__ = [
     "wrist_constraint",
     "wrist_constraint_gradient",
     "controller_wrist_state",
+    "write_wrist_kinematics",
 ]
 
 STATE_SIZE = 17
@@ -458,6 +459,38 @@ class WristEstimate:
     c_w: float
     c_w_estimate: float
     constraint_gradient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def apply_to(self, params):
+        """A copy of a TAWE parameter set (``iorac_mj.robots.tawe.TaweParameters``) with the
+        estimated wrist kinematics: ``l11``, ``l12`` and ``rf1_dev`` (spec idx 7–12, 27–29)."""
+        return replace(
+            params,
+            l11=tuple(float(v) for v in self.l11),
+            l12=tuple(float(v) for v in self.l12),
+            rf1_dev=tuple(float(v) for v in self.wrist_base_ypr),
+        )
+
+
+def write_wrist_kinematics(
+    model: mujoco.MjModel,
+    estimate: WristEstimate,
+    wrist_base_body: str = "wrist_base",
+    imu2_site: str = "IMU2",
+    hand_adjust_body: str = "hand_adjust",
+) -> None:
+    """Write the estimated wrist kinematics into a (controller's) TAWE MjModel in place.
+
+    The fields are the ones the model builder sets from ``l11``, ``rf1_dev`` and ``l12``
+    (``iorac_mj.robots.tawe.build_spec``): the wrist-base body's position and orientation in
+    the forearm frame, and the IMU2 site's and the hand-adjust body's position in the
+    rotated wrist frame. Run ``mj_kinematics``/``mj_forward`` on the model's data afterwards.
+    Only for a controller's own model: the plant keeps the true kinematics.
+    """
+    base = model.body(wrist_base_body).id
+    model.body_pos[base] = estimate.l11
+    model.body_quat[base] = estimate.wrist_base_quat
+    model.site_pos[model.site(imu2_site).id] = estimate.l12
+    model.body_pos[model.body(hand_adjust_body).id] = estimate.l12
 
 
 def controller_wrist_state(
