@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
             "McapRecorder (defaults)": lambda: [McapRecorder(folder / "run.mcap")],
             "VideoRecorder 320x240 @30": lambda: [render.VideoRecorder(folder / "a.mp4", width=320, height=240)],
             "VideoRecorder 640x480 @30": lambda: [render.VideoRecorder(folder / "b.mp4")],
+            "VideoRecorder 640x480 @30 multisampling=0": lambda: [
+                render.VideoRecorder(folder / "d.mp4", multisampling=0)],
             "VideoRecorder 640x480 @30 shadows+reflections": lambda: [
                 render.VideoRecorder(folder / "c.mp4", shadows=True, reflections=True)],
         }

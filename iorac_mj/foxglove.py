@@ -373,13 +373,19 @@ def _every(rate_hz: float, timestep: float, what: str) -> int:
 
 
 def _json_default(obj: Any) -> Any:
+    """JSON for run options; never a memory address (the file must be reproducible)."""
+    import dataclasses
+    import re
+
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
         return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    return str(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj, key=str)
+    return re.sub(r" at 0x[0-9a-fA-F]+", "", str(obj))
 
 
 def _relative_to_project(path: Path) -> str:

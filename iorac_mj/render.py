@@ -123,11 +123,19 @@ def update_pose_quantities(model: mujoco.MjModel, data: mujoco.MjData) -> None:
         mujoco.mj_tendon(model, data)
 
 
+def check_multisampling(samples: Any) -> int:
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 0 <= samples <= 16:
+        raise ConfigError(f"multisampling must be an integer number of samples in [0, 16], got {samples!r}")
+    return int(samples)
+
+
 class OffscreenRenderer:
     """RGB frames of ``model`` (uint8, [height, width, 3]).
 
     The model's offscreen buffer (``vis.global_.offwidth/offheight``) is raised when the
-    requested size exceeds it (a visual setting only; the dynamics are unchanged).
+    requested size exceeds it, and ``multisampling`` (anti-aliasing samples, when given)
+    replaces ``vis.quality.offsamples``: visual settings only, the dynamics are unchanged.
+    On CPUs (llvmpipe) ``multisampling=0`` renders about 3x faster than MuJoCo's default 4.
     """
 
     def __init__(
@@ -139,6 +147,7 @@ class OffscreenRenderer:
         camera: str | None = None,
         shadows: bool = False,
         reflections: bool = False,
+        multisampling: int | None = None,
     ):
         width, height = check_size(width, height)
         self.model = model
@@ -146,6 +155,8 @@ class OffscreenRenderer:
         glob = model.vis.global_
         glob.offwidth = max(int(glob.offwidth), width)
         glob.offheight = max(int(glob.offheight), height)
+        if multisampling is not None:
+            model.vis.quality.offsamples = check_multisampling(multisampling)
         ensure_gl_backend()
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
@@ -232,6 +243,8 @@ class VideoRecorder:
         fps: frames per second of simulated time.
         camera: a camera name of the model, or ``None`` for MuJoCo's default free camera.
         shadows, reflections: MuJoCo render flags (slow on CPUs).
+        multisampling: anti-aliasing samples (None: the model's ``offsamples``, MuJoCo's
+            default 4; 0 is about 3x faster on CPUs).
     """
 
     def __init__(
@@ -244,12 +257,14 @@ class VideoRecorder:
         camera: str | None = None,
         shadows: bool = False,
         reflections: bool = False,
+        multisampling: int | None = None,
     ):
         self.path = Path(path)
         self.width, self.height = check_size(width, height)
         self.fps = check_fps(fps)
         self.camera = camera
         self.shadows, self.reflections = bool(shadows), bool(reflections)
+        self.multisampling = None if multisampling is None else check_multisampling(multisampling)
         self._writer: VideoWriter | None = None
         self._renderer: OffscreenRenderer | None = None
         #: frames written so far in this run
@@ -269,7 +284,8 @@ class VideoRecorder:
         self._next_index = 0
         self.frames = 0
         self._renderer = OffscreenRenderer(model, width=self.width, height=self.height, camera=self.camera,
-                                           shadows=self.shadows, reflections=self.reflections)
+                                           shadows=self.shadows, reflections=self.reflections,
+                                           multisampling=self.multisampling)
         try:
             self._writer = VideoWriter(self.path, self.width, self.height, self.fps)
         except BaseException:

@@ -2,6 +2,7 @@
 
     python -m iorac_mj.replay LOG.mcap --video OUT.mp4 [--width 640 --height 480 --fps 30]
                               [--camera NAME] [--model MODEL.xml] [--shadows] [--reflections]
+                              [--multisampling N]
 
 How the poses are applied: the log's ``/tf`` holds world poses of every body. Rather than
 writing body poses into ``MjData`` behind MuJoCo's back (geoms, sites, cameras, lights and
@@ -195,11 +196,14 @@ def replay_video(
     model: str | os.PathLike | None = None,
     shadows: bool = False,
     reflections: bool = False,
+    multisampling: int | None = None,
     tolerance: float = 1e-6,
 ) -> int:
     """Render ``log_path``'s run into ``video_path``; returns the number of frames."""
     width, height = render.check_size(width, height)
     fps = render.check_fps(fps)
+    if multisampling is not None:
+        render.check_multisampling(multisampling)
     log = PoseLog(log_path)
     m, model_file = resolve_model(log, model)
     render.camera_id(m, camera)
@@ -215,7 +219,8 @@ def replay_video(
                 f"(pose error {err:.2g} > {tolerance:g}): the log is from another model"
             )
     renderer = render.OffscreenRenderer(m, width=width, height=height, camera=camera,
-                                        shadows=shadows, reflections=reflections)
+                                        shadows=shadows, reflections=reflections,
+                                        multisampling=multisampling)
     writer = render.VideoWriter(video_path, width, height, fps)
     data = mujoco.MjData(m)
     try:
@@ -259,13 +264,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--model", default=None, help="MJCF file to use instead of the one named in the log")
     parser.add_argument("--shadows", action="store_true", help="render shadows (slow on CPUs)")
     parser.add_argument("--reflections", action="store_true", help="render reflections (slow on CPUs)")
+    parser.add_argument("--multisampling", type=int, default=None,
+                        help="anti-aliasing samples (default: the model's; 0 renders ~3x faster on CPUs)")
     parser.add_argument("--tolerance", type=float, default=1e-6,
                         help="largest accepted pose error when fitting the model to the log [m, rad]")
     args = parser.parse_args(argv)
     try:
         n = replay_video(args.log, args.video, width=args.width, height=args.height, fps=args.fps,
                          camera=args.camera, model=args.model, shadows=args.shadows,
-                         reflections=args.reflections, tolerance=args.tolerance)
+                         reflections=args.reflections, multisampling=args.multisampling,
+                         tolerance=args.tolerance)
     except (UserError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
