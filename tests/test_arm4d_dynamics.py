@@ -2,9 +2,10 @@
 values (tests/fixtures/arm4d_dynamics.json, computed with the authors' generated model
 functions; see tests/fixtures/README.md) and against analytic identities.
 
-Tolerances: relative 1e-8 of the largest entry. Quantities with exact values in the
-fixture (M, gravity, Jacobians, poses, forward-difference terms) agree to ~1e-11; C and
-J̇ carry the fixture's own central-difference error (step 1e-6 s), ~1e-9.
+Tolerances (relative to the largest entry): quantities that are exact in the fixture (M,
+gravity, Jacobians, poses, the forward-difference terms) are checked at 1e-11 and agree to
+~1e-14; C and J̇ carry the fixture's own central-difference error (step 1e-6 s, ~1e-9), so
+they are checked at 1e-8.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ FIXTURE = json.loads((Path(__file__).parent / "fixtures" / "arm4d_dynamics.json"
 STATES = FIXTURE["states"]
 IDX3 = [0, 1, 2, 3, 8, 9, 10]  # rows of link 3's body in the 14-vector
 IDX4 = [4, 5, 6, 7, 11, 12, 13]
-REL = 1e-8
+REL = 1e-11  # exact quantities
+FD = 1e-8  # quantities the fixture computed by central differences
 
 
 def close(actual, expected, rel=REL):
@@ -58,19 +60,19 @@ def test_terms_match_original_model(models, kin_model, k):
     plant.update(q, qd)
     close(plant.mass_matrix(), s["M"])
     close(plant.gravity_force(), s["gravity_gf"])
-    close(plant.coriolis_matrix("original"), s["C_true"])
-    close(-plant.coriolis_matrix("original") @ qd, s["velocity_gf"])
+    close(plant.coriolis_matrix("original"), s["C_true"], FD)
+    close(-plant.coriolis_matrix("original") @ qd, s["velocity_gf"], FD)
     exact.set_parameters(np.zeros(14))
     fwd.set_parameters(np.zeros(14))
     exact.update(q, qd)
     fwd.update(q, qd)
     close(exact.mass_matrix(), s["M_est"])
-    close(exact.coriolis_matrix("original"), s["C_est"])
+    close(exact.coriolis_matrix("original"), s["C_est"], FD)
     close(fwd.coriolis_matrix("original"), s["C_est_fwd"])
     close(exact.generalized_force() + exact.chain.damping * qd, s["gravity_gf_est"])
     phi = exact.regressor(zeta, zeta_dot)
-    close(phi[IDX3], s["Phi_link3"])
-    close(phi[IDX4], s["Phi_link4"])
+    close(phi[IDX3], s["Phi_link3"], FD)
+    close(phi[IDX4], s["Phi_link4"], FD)
     phi_fwd = fwd.regressor(zeta, zeta_dot)
     close(phi_fwd[IDX3], s["Phi_link3_fwd"])
     close(phi_fwd[IDX4], s["Phi_link4_fwd"])
@@ -78,7 +80,7 @@ def test_terms_match_original_model(models, kin_model, k):
     for link, key in ((3, "link3"), (4, "link4")):
         J, Jd = exact.chain.point_jacobian(ids[link - 1])
         close(J, s[f"Jr_{key}"])
-        close(Jd, s[f"Jr_{key}_dot"])
+        close(Jd, s[f"Jr_{key}_dot"], FD)
     # vertex load Jacobians: row i = Jv(v_i)ᵀ (0, 0, -g)
     lz = exact.chain.load_z_jacobians()
     close(-P.GRAVITY * lz[4:8], s["JU_tet3"])

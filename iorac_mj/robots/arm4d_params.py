@@ -1,6 +1,7 @@
 """Arm4D parameter sets and uncertain-body definitions (spec arm4d.md §2, §3, §5).
 
-All values are final SI values (m, kg, kg·m²). Inertia tensors are given in the link-frame
+All values are final SI values (m, kg, kg·m²). The link-3/4 tensors carry one digit more
+than the spec's table (the exact CAD/4 values; the fixture agrees only with these). Inertia tensors are given in the link-frame
 axes as (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) — MuJoCo's ``fullinertia`` order — and enter the
 symmetric matrix [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]] without sign flips.
 
@@ -109,20 +110,20 @@ TRUE = Arm4DParameters(
         LinkInertial(3.878, (-0.014562, 0.085009, 0.007247),
                      (0.18293025, 0.04992875, 0.205835, -0.01068825, 0.00899025, 0.017543)),
         LinkInertial(6.31975, (-0.03462, 0.09624, 0.001515),
-                     (0.3918044348, 0.1119650765, 0.4586326058, -0.1140621913, 0.00142785825, -0.00287228875)),
+                     (0.39180443475, 0.1119650765, 0.45863260575, -0.11406219125, 0.00142785825, -0.00287228875)),
         LinkInertial(5.1755, (0.08243, 0.16204, -0.00266),
-                     (0.9026059263, 0.1809988955, 1.061585979, 0.3275045753, -0.00365561925, -0.00573813925)),
+                     (0.90260592625, 0.1809988955, 1.06158597875, 0.32750457525, -0.00365561925, -0.00573813925)),
     ),
 )
 
 # --- §5.1: controller-side estimates of links 3 and 4 (true off-diagonal products) -----
 LINK3_ESTIMATE = LinkInertial(
     2.52375, (-0.0783155, 0.116225, 0.007857),
-    (0.2148715, 0.08824175, 0.28579375, -0.1140621913, 0.00142785825, -0.00287228875),
+    (0.2148715, 0.08824175, 0.28579375, -0.11406219125, 0.00142785825, -0.00287228875),
 )
 LINK4_ESTIMATE = LinkInertial(
     0.671, (0.007676, 0.077478, 0.0),
-    (0.03027525, 0.0005335, 0.030162, 0.3275045753, -0.00365561925, -0.00573813925),
+    (0.03027525, 0.0005335, 0.030162, 0.32750457525, -0.00365561925, -0.00573813925),
 )
 
 #: controller model when the unknown body is on link 4 only (Fig. 2)
