@@ -326,6 +326,41 @@ def test_measurements_and_controller_state_from_the_tawe_model():
         np.testing.assert_allclose(est.qd_wrist, qd_study[:3], atol=1e-9)
 
 
+def test_observer_on_the_tawe_plant_sensors():
+    """WkiObserver reads the TawePlant's IMU sensors: its EKF input equals the input built
+    from the site poses, noise is added at the measurement time, and its output is the
+    controller-state map of the EKF posterior with the gyro reading."""
+    from iorac_mj.estimation.wki import ImuSensorLayout, WkiObserver
+    from iorac_mj.robots import tawe
+
+    plant = tawe.TawePlant()
+    noise = ImuNoise.draw(np.random.default_rng(3))
+    observer = WkiObserver(plant.model, noise=noise)
+    reference = WristKinematicsEKF()
+    m, d = plant.model, plant.data
+    for k, (rud, fe) in enumerate([(0.1, 0.2), (0.15, 0.1), (0.2, -0.05)]):
+        plant.set_state(rud, fe, 0.5, -0.8)
+        meas = plant.measure(k * DT)
+        est = observer.update(meas.t, meas.sensors)
+        quats = []
+        for site in ("IMU1", "IMU2"):
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, d.site_xmat[m.site(site).id])
+            quats.append(quat)
+        n_d, n_theta = noise.at(meas.t)
+        q_meas, d_meas = imu_measurement(d.site_xpos[m.site("IMU1").id], quats[0], d.site_xpos[m.site("IMU2").id], quats[1], n_d, n_theta)
+        np.testing.assert_allclose(observer.last_input[1], d_meas, atol=1e-12)
+        assert (Rotation.from_quat(observer.last_input[0], scalar_first=True).inv() * Rotation.from_quat(q_meas, scalar_first=True)).magnitude() < 1e-9
+        x = reference.step(*observer.last_input)
+        gyro = np.empty(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, m.site("IMU2").id, gyro, 1)
+        expected = controller_wrist_state(x, gyro[:3])
+        np.testing.assert_allclose(est.q_wrist, expected.q_wrist, atol=0)
+        np.testing.assert_allclose(est.qd_wrist, expected.qd_wrist, atol=1e-12)
+    with pytest.raises(ConfigError, match="no sensor"):
+        ImuSensorLayout(m, {"imu1_quat": "nope", "imu1_pos": "IMU1_pos", "imu2_quat": "IMU2_quat", "imu2_pos": "IMU2_pos", "imu2_gyro": "IMU2_gyro"})
+
+
 def test_estimated_kinematics_written_into_a_controller_model():
     """Estimates (made-up, far from the truth) written into a TAWE model: its IMU2 site sits
     at dd0 + R(quat0) R_w dd1 with the wrist base at quat0, and the parameter-set copy carries

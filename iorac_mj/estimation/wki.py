@@ -89,6 +89,10 @@ __all__ = [
     "wrist_constraint_gradient",
     "controller_wrist_state",
     "write_wrist_kinematics",
+    "IMU_SENSORS",
+    "ImuReadings",
+    "ImuSensorLayout",
+    "WkiObserver",
 ]
 
 STATE_SIZE = 17
@@ -532,3 +536,101 @@ def controller_wrist_state(
         c_w_estimate=float(x[CW]),
         constraint_gradient=wrist_constraint_gradient(q_wrist, c_w),
     )
+
+
+# ---------------------------------------------------------------------------------------
+# the observer a WKI controller runs each tick
+# ---------------------------------------------------------------------------------------
+#: sensor names of the TAWE model (assets/mjcf/tawe.xml)
+IMU_SENSORS = {
+    "imu1_quat": "IMU1_quat",
+    "imu1_pos": "IMU1_pos",
+    "imu2_quat": "IMU2_quat",
+    "imu2_pos": "IMU2_pos",
+    "imu2_gyro": "IMU2_gyro",
+}
+
+
+@dataclass
+class ImuReadings:
+    """IMU poses [m, w-first quaternion] in the world and the IMU2 gyro [rad/s, own frame]."""
+
+    imu1_pos: np.ndarray
+    imu1_quat: np.ndarray
+    imu2_pos: np.ndarray
+    imu2_quat: np.ndarray
+    imu2_gyro: np.ndarray
+
+
+class ImuSensorLayout:
+    """Where the IMU readings sit in ``MjData.sensordata`` of a model.
+
+    Args:
+        model: a model with ``framequat``/``framepos`` sensors on both IMU sites and a
+            ``gyro`` on IMU2 (names in :data:`IMU_SENSORS`).
+        names: other sensor names, same keys.
+    """
+
+    def __init__(self, model: mujoco.MjModel, names: dict[str, str] | None = None):
+        names = dict(IMU_SENSORS if names is None else names)
+        expected = {"imu1_quat": 4, "imu1_pos": 3, "imu2_quat": 4, "imu2_pos": 3, "imu2_gyro": 3}
+        self._slices: dict[str, slice] = {}
+        for key, dim in expected.items():
+            if key not in names:
+                raise ConfigError(f"IMU sensor layout: no sensor name given for {key!r}")
+            try:
+                sensor = model.sensor(names[key])
+            except KeyError:
+                raise ConfigError(f"IMU sensor layout: the model has no sensor {names[key]!r} ({key})") from None
+            if int(sensor.dim[0]) != dim:
+                raise ConfigError(f"IMU sensor layout: sensor {names[key]!r} has dimension {int(sensor.dim[0])}, expected {dim}")
+            adr = int(sensor.adr[0])
+            self._slices[key] = slice(adr, adr + dim)
+
+    def read(self, sensordata: np.ndarray) -> ImuReadings:
+        """The readings from a ``sensordata`` vector (e.g. ``Measurement.sensors``)."""
+        return ImuReadings(**{key: np.array(sensordata[sl]) for key, sl in self._slices.items()})
+
+
+class WkiObserver:
+    """EKF + IMU noise + controller-state map, stepped once per control tick.
+
+    Args:
+        model: the *plant's* model, only to locate the IMU sensors in ``sensordata``.
+        noise: IMU noise (``None``: none). Evaluated at the measurement time.
+        settings: EKF settings (default: the spec's).
+        cw_source: see :func:`controller_wrist_state`.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        noise=None,
+        settings: WkiSettings | None = None,
+        cw_source: str = "estimate",
+    ):
+        if cw_source not in CW_SOURCES:
+            raise ConfigError(f"WKI: cw_source must be one of {CW_SOURCES}, got {cw_source!r}")
+        self.layout = ImuSensorLayout(model)
+        self.noise = noise
+        self.ekf = WristKinematicsEKF(settings)
+        self.cw_source = cw_source
+        self.last_input: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self, snapshot: WkiSnapshot | None = None) -> None:
+        """Back to the initial state, or continue from a snapshot."""
+        if snapshot is None:
+            self.ekf.reset()
+        else:
+            self.ekf.restore(snapshot)
+
+    def update(self, t: float, sensordata: np.ndarray) -> WristEstimate:
+        """One EKF step on the (noisy) IMU input at time ``t`` [s]; the controller state."""
+        r = self.layout.read(sensordata)
+        n_d = n_theta = None
+        if self.noise is not None:
+            n_d, n_theta = self.noise.at(t)
+        q_meas, d_meas = imu_measurement(r.imu1_pos, r.imu1_quat, r.imu2_pos, r.imu2_quat, n_d, n_theta)
+        self.last_input = (q_meas, d_meas)
+        x = self.ekf.step(q_meas, d_meas)
+        return controller_wrist_state(x, r.imu2_gyro, self.cw_source, self.ekf.settings.dt)
