@@ -9,7 +9,9 @@ on ``[−A/2, A/2]``, ``f = linspace(20, 20√5, 20)`` Hz:
 
 Draw order (as the original fills its tables): for each channel one block of ``n_freq``
 sine amplitudes then ``n_freq`` cosine amplitudes; position channels first, then angle
-channels. Every draw comes from the numpy Generator passed in.
+channels. The signals are :class:`iorac_mj.trajectories.HarmonicSignal` drawn by
+:func:`~iorac_mj.trajectories.random_harmonic` (the same convention as the reference,
+tremor and disturbance); every draw comes from the numpy Generator passed in.
 
 Noise models (what happens during the 120-s control runs):
 
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from iorac_mj.errors import ConfigError
+from iorac_mj.trajectories import HarmonicSignal, random_harmonic
 
 __all__ = [
     "NOISE_FREQUENCIES_HZ",
@@ -35,7 +38,6 @@ __all__ = [
     "NOISE_MODELS",
     "ORIGINAL_FROZEN_TIME",
     "ORIGINAL_IDENTIFICATION_OFFSET",
-    "SumOfSines",
     "ImuNoise",
 ]
 
@@ -54,63 +56,6 @@ ORIGINAL_IDENTIFICATION_OFFSET = 120.0
 
 
 @dataclass(frozen=True)
-class SumOfSines:
-    """``value(t)[c] = Σ_i S[c, i] sin(2π f_i t) + C[c, i] cos(2π f_i t)``.
-
-    Attributes:
-        frequencies_hz: ``[n_freq]`` [Hz].
-        sin_amplitudes, cos_amplitudes: ``[n_channels, n_freq]`` (units of the signal).
-    """
-
-    frequencies_hz: np.ndarray
-    sin_amplitudes: np.ndarray
-    cos_amplitudes: np.ndarray
-
-    def __post_init__(self) -> None:
-        nf = np.asarray(self.frequencies_hz).shape
-        if len(nf) != 1:
-            raise ConfigError(f"SumOfSines: frequencies_hz must be 1-D, got shape {nf}")
-        for name in ("sin_amplitudes", "cos_amplitudes"):
-            shape = np.asarray(getattr(self, name)).shape
-            if len(shape) != 2 or shape[1] != nf[0]:
-                raise ConfigError(
-                    f"SumOfSines: {name} must have shape [n_channels, {nf[0]}], got {shape}"
-                )
-
-    @classmethod
-    def draw(
-        cls,
-        rng: np.random.Generator,
-        n_channels: int,
-        amplitude: float,
-        frequencies_hz: np.ndarray,
-    ) -> "SumOfSines":
-        """Random amplitudes uniform on ``[−A/2, A/2]``; per channel the sine block first."""
-        if not isinstance(rng, np.random.Generator):
-            raise ConfigError(f"SumOfSines.draw needs a numpy Generator, got {type(rng).__name__}")
-        freqs = np.asarray(frequencies_hz, dtype=float)
-        n_f = freqs.size
-        blocks = np.stack(
-            [rng.uniform(-0.5 * amplitude, 0.5 * amplitude, 2 * n_f) for _ in range(n_channels)]
-        )
-        return cls(freqs, blocks[:, :n_f].copy(), blocks[:, n_f:].copy())
-
-    @property
-    def n_channels(self) -> int:
-        return self.sin_amplitudes.shape[0]
-
-    def value(self, t: float) -> np.ndarray:
-        """Signal ``[n_channels]`` at time ``t`` [s]."""
-        phase = (2.0 * math.pi * t) * self.frequencies_hz
-        return self.sin_amplitudes @ np.sin(phase) + self.cos_amplitudes @ np.cos(phase)
-
-    def values(self, t: np.ndarray) -> np.ndarray:
-        """Signal ``[len(t), n_channels]`` at the times ``t`` [s]."""
-        phase = 2.0 * math.pi * np.outer(np.asarray(t, dtype=float), self.frequencies_hz)
-        return np.sin(phase) @ self.sin_amplitudes.T + np.cos(phase) @ self.cos_amplitudes.T
-
-
-@dataclass(frozen=True)
 class ImuNoise:
     """Position and Euler-angle noise of the IMU pair, with a noise model.
 
@@ -123,8 +68,8 @@ class ImuNoise:
         frozen_time: the one time at which the original model evaluates the noise [s].
     """
 
-    position: SumOfSines
-    angle: SumOfSines
+    position: HarmonicSignal
+    angle: HarmonicSignal
     model: str = "advancing"
     time_offset: float = 0.0
     frozen_time: float = ORIGINAL_FROZEN_TIME
@@ -132,7 +77,7 @@ class ImuNoise:
     def __post_init__(self) -> None:
         if self.model not in NOISE_MODELS:
             raise ConfigError(f"IMU noise: model must be one of {NOISE_MODELS}, got {self.model!r}")
-        if self.position.n_channels != 3 or self.angle.n_channels != 3:
+        if self.position.dim != 3 or self.angle.dim != 3:
             raise ConfigError("IMU noise: position and angle noise need 3 channels each")
         for name in ("time_offset", "frozen_time"):
             if not math.isfinite(getattr(self, name)):
@@ -150,8 +95,10 @@ class ImuNoise:
         frequencies_hz: np.ndarray = NOISE_FREQUENCIES_HZ,
     ) -> "ImuNoise":
         """Draw the spec's noise (position channels first, then angle channels)."""
-        position = SumOfSines.draw(rng, 3, position_amplitude, frequencies_hz)
-        angle = SumOfSines.draw(rng, 3, angle_amplitude, frequencies_hz)
+        if not isinstance(rng, np.random.Generator):
+            raise ConfigError(f"IMU noise: needs a numpy Generator, got {type(rng).__name__}")
+        position = random_harmonic(rng, 3, position_amplitude, frequencies_hz)
+        angle = random_harmonic(rng, 3, angle_amplitude, frequencies_hz)
         return cls(position, angle, model, time_offset, frozen_time)
 
     def with_model(
@@ -174,4 +121,4 @@ class ImuNoise:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(n_d [3] m, n_θ [3] rad)`` for run time ``t`` [s]."""
         tn = self.noise_time(t)
-        return self.position.value(tn), self.angle.value(tn)
+        return self.position.evaluate(tn)[0], self.angle.evaluate(tn)[0]
