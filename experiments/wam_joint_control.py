@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -35,7 +35,7 @@ from iorac_mj.control.pid import DecentralizedPID
 from iorac_mj.control.tuning import (format_table, joint_linear_models, loop_metrics,
                                      pole_placement_pid, write_table_csv)
 from iorac_mj.errors import ConfigError, UserError
-from iorac_mj.estimation.joint_ekf import STUDY_Q, STUDY_R, Joint1EKF, JointEKFController
+from iorac_mj.estimation.joint_ekf import STUDY_R, Joint1EKF, JointEKFController
 from iorac_mj.robots import wam
 from iorac_mj.sim import ArrayRecorder, Reference, simulate
 
@@ -57,8 +57,9 @@ class StudyConfig:
     duration: float = 10.0  # [s] one lap of the path
     timestep: float = 0.0005  # plant step [s]
     control_every: int = 5  # controller period = 5 plant steps (400 Hz); EKF every step
-    # path: circle of `path_radius` in the world x-z plane through the tool pose at `path_centre_q`
-    path_centre_q: tuple[float, ...] = (0.0, 0.6, 0.0, 1.7, 0.0, 0.8, 0.0)
+    # path: circle of `path_radius` in the world x-z plane whose top point is the tool pose at
+    # `path_start_q` (tool pointing down, 0.6 m in front of the base along world +y)
+    path_start_q: tuple[float, ...] = (0.0, 0.6, 0.0, 1.7, 0.0, 0.8, 0.0)
     path_radius: float = 0.15  # [m]
     knot_spacing: float = 0.05  # [s] between IK samples
     ik_method: str = "lm"
@@ -97,16 +98,17 @@ class StudyConfig:
 # ---------------------------------------------------------------------------------------
 # Path, IK and reference
 # ---------------------------------------------------------------------------------------
-def circle_path(centre_pose: np.ndarray, radius: float, t_knots: np.ndarray, duration: float) -> list[np.ndarray]:
-    """Tool poses on a circle in the world x-z plane that starts (and ends) at the tool pose
-    ``centre_pose`` shifted... the circle passes through ``centre_pose``: its top point; the
-    phase follows a quintic time scaling so the path starts and ends at rest."""
+def circle_path(start_pose: np.ndarray, radius: float, t_knots: np.ndarray, duration: float) -> list[np.ndarray]:
+    """Tool poses on one lap of a circle of ``radius`` [m] in the world x-z plane whose top
+    point is ``start_pose`` (the lap starts and ends there, clockwise seen from world -y),
+    tool orientation fixed; the phase follows the quintic time scaling
+    ``10 s^3 - 15 s^4 + 6 s^5`` so the path starts and ends at rest."""
     tau = np.clip(t_knots / duration, 0.0, 1.0)
     phase = 2 * np.pi * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
     poses = []
     for p in phase:
-        g = centre_pose.copy()
-        g[:3, 3] = centre_pose[:3, 3] + radius * np.array([np.sin(p), 0.0, np.cos(p) - 1.0])
+        g = start_pose.copy()
+        g[:3, 3] = start_pose[:3, 3] + radius * np.array([np.sin(p), 0.0, np.cos(p) - 1.0])
         poses.append(g)
     return poses
 
@@ -124,7 +126,7 @@ def build_reference(cfg: StudyConfig) -> StudyReference:
     """End-effector path -> IK -> spline joint reference at the plant rate, limits checked."""
     model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)
     kin = kin_mod.SiteKinematics(model, wam.TOOL_SITE)
-    q_start = np.asarray(cfg.path_centre_q, float)
+    q_start = np.asarray(cfg.path_start_q, float)
     start_pose = kin.pose(q_start)
     n_knots = max(int(round(cfg.duration / cfg.knot_spacing)), 4) + 1
     t_knots = np.linspace(0.0, cfg.duration, n_knots)
@@ -230,8 +232,10 @@ def run_case(cfg: StudyConfig, controller_name: str, setting: str, ref: StudyRef
     # one Generator per case, derived from the seed and the case, so cases are independent
     case_index = CONTROLLERS.index(controller_name) * 2 + SETTINGS.index(setting)
     rng = np.random.default_rng([cfg.seed, case_index])
+    # the scene adds only static, massless, contact-free geoms (floor, pedestal) and a camera
     plant = wam.WamPlant(params, q0=ref.reference.r[0], noise_std=cfg.noise_std if noisy else 0.0,
-                         rng=rng if noisy else None, velocity_cutoff=cfg.velocity_cutoff, timestep=cfg.timestep)
+                         rng=rng if noisy else None, velocity_cutoff=cfg.velocity_cutoff, timestep=cfg.timestep,
+                         scene=True)
     controller = make_controller(controller_name, cfg, tuning)
     arrays = ArrayRecorder(extras=("ekf_angle", "ekf_rate", "saturated_joints"))
     truth = TrueStateRecorder()
@@ -295,12 +299,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 mcap = None
                 if not args.no_mcap:
                     from iorac_mj.foxglove import McapRecorder
-                    mcap = McapRecorder(out.file(f"{c}_{s}.mcap"))
+                    from iorac_mj.foxglove import ReferencePointMarker, SiteMarkers
+
+                    mcap = McapRecorder(out.file(f"{c}_{s}.mcap"),
+                                        markers=[SiteMarkers([wam.TOOL_SITE]), ReferencePointMarker(wam.TOOL_SITE)])
                     recorders.append(mcap)
                 if args.video:
                     recorders.append(_video_recorder(out.file(f"{c}_{s}.mp4")))
                 res = run_case(cfg, c, s, ref, tuning, recorders=recorders, progress=not args.no_progress)
                 results[res.key] = res
+                files += [r.path for r in recorders]
                 files.append(write_npz_atomic(out.file(f"{c}_{s}.npz"), **res.arrays))
                 if "never reached" not in res.saturation:
                     print(f"warning: {res.key}: {res.saturation}", file=sys.stderr)
@@ -331,7 +339,7 @@ def _video_recorder(path: Path):
         from iorac_mj.render import VideoRecorder
     except ImportError as exc:
         raise UserError(f"--video needs iorac_mj.render ({exc})") from None
-    return VideoRecorder(path)
+    return VideoRecorder(path, camera="study")
 
 
 def _metrics_json(cfg, tuning, ref, results, wall) -> dict:
@@ -352,7 +360,8 @@ def _metrics_json(cfg, tuning, ref, results, wall) -> dict:
         },
         "pid_loop_metrics": [m.as_dict() for m in tuning.metrics_pid],
         "feedforward_loop_metrics": [m.as_dict() for m in tuning.metrics_ff],
-        "path": {"type": "circle, world x-z plane, top point = tool pose at path_centre_q, quintic phase",
+        "path": {"type": "one lap of a circle in the world x-z plane, top point = tool pose at path_start_q, "
+                          "fixed orientation, quintic time scaling (starts and ends at rest)",
                  "radius_m": cfg.path_radius, "start_pose": ref.target_poses[0].tolist()},
         "wall_time_s": wall,
     }

@@ -169,6 +169,22 @@ def test_invalid_parameters_name_the_field():
         wam.parameter_set("real")
 
 
+def test_scene_adds_no_dynamics(model):
+    scene = wam.load_model(wam.NOMINAL, scene=True)
+    assert scene.camera("study").id >= 0
+    d1, d2 = mujoco.MjData(model), mujoco.MjData(scene)
+    rng = np.random.default_rng(15)
+    M1, M2 = np.zeros((7, 7)), np.zeros((7, 7))
+    for d in (d1, d2):
+        d.qpos[:] = random_q(rng) if d is d1 else d1.qpos
+        d.qvel[:] = 0.3
+    for m, d, M in ((model, d1, M1), (scene, d2, M2)):
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, M)
+    np.testing.assert_array_equal(M1, M2)
+    np.testing.assert_array_equal(d1.qfrc_bias, d2.qfrc_bias)
+
+
 # ---- kinematics -----------------------------------------------------------------------
 def test_poe_with_spec_twists_equals_mujoco_site(kin):
     chain = K.PoEChain(spec_twists(), G_ST0)
@@ -260,7 +276,7 @@ def test_mass_matrix_and_gravity_against_independent_dh_computation(model):
 
 
 # ---- visual meshes ----------------------------------------------------------------------
-def test_meshes_are_watertight_and_committed_files_match():
+def test_meshes_are_watertight_and_committed_files_match(tmp_path):
     from iorac_mj.assets import meshes, wam_meshes
     from iorac_mj.paths import STL_DIR
 
@@ -269,8 +285,9 @@ def test_meshes_are_watertight_and_committed_files_match():
     for name, mesh in built.items():
         assert meshes.is_watertight(mesh), name
         assert mesh.signed_volume() > 0, name
-        stored = meshes.read_stl(STL_DIR / f"{name}.stl")
-        np.testing.assert_allclose(stored.bounds(), mesh.bounds(), atol=1e-6, err_msg=name)
+        committed = (STL_DIR / f"{name}.stl").read_bytes()
+        fresh = meshes.write_stl(tmp_path / f"{name}.stl", mesh, header=f"iorac_mj {name}").read_bytes()
+        assert committed == fresh, f"{name}.stl differs from the generator (python -m iorac_mj.assets.meshes --robot wam)"
     # the upper-arm tube spans the shoulder-elbow offset of the DH table (d3 = 0.55 m)
     lo, hi = built["wam_link3"].bounds()
     assert lo[1] < 0.0 and hi[1] > 0.40

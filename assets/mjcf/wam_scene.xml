@@ -18,6 +18,8 @@
 
   <worldbody>
     <light pos="0.61 0.72 4.0" dir="0 0 -1" directional="true"/>
+    <!-- looks at the study's path (a circle in the world x-z plane in front of the robot) -->
+    <camera name="study" mode="targetbody" target="link3" pos="1.55 2.3 1.75"/>
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0" conaffinity="0"/>
     <geom name="pedestal" type="box" pos="0.61 0.72 0.56" size="0.15 0.15 0.56" rgba="0.35 0.35 0.38 1"
           contype="0" conaffinity="0" density="0" group="2"/>
