@@ -407,6 +407,9 @@ class McapRecorder:
             steps.
         scene_period: period of re-sending ``/scene`` [s] (so that seeking shows the scene).
         estimates_rate: rate of ``/estimates`` [Hz].
+        state_rate: rate of ``/joint_states``, ``/reference`` and ``/control`` [Hz]; default
+            ``None``: every control tick. A lower rate keeps every n-th tick (smaller files
+            for long runs).
         markers: :class:`SiteMarkers` and :class:`ReferencePointMarker` to draw.
         model_path: MJCF file of the plant's model, written into the metadata for replay;
             default: the plant's ``model_path`` attribute when it has one.
@@ -424,6 +427,7 @@ class McapRecorder:
         tf_rate: float = 50.0,
         scene_period: float = 1.0,
         estimates_rate: float = 50.0,
+        state_rate: float | None = None,
         markers: Sequence[SiteMarkers | ReferencePointMarker] | None = None,
         model_path: str | os.PathLike | None = None,
         epoch_ns: int = DEFAULT_EPOCH_NS,
@@ -434,6 +438,7 @@ class McapRecorder:
         self.path = Path(path)
         self.tf_rate = tf_rate
         self.estimates_rate = estimates_rate
+        self.state_rate = state_rate
         if not (isinstance(scene_period, (int, float)) and scene_period > 0):
             raise ConfigError(f"scene_period must be a positive number of seconds, got {scene_period!r}")
         self.scene_period = float(scene_period)
@@ -487,6 +492,10 @@ class McapRecorder:
         self._h = h
         self._tf_every = _every(self.tf_rate, h, "tf_rate")
         self._est_every = _every(self.estimates_rate, h, "estimates_rate")
+        control_period = info.control_every * h
+        self._state_every_ticks = (1 if self.state_rate is None else
+                                   max(1, int(round(_every(self.state_rate, h, "state_rate") * h / control_period))))
+        self._ticks = 0
         self._frames = body_frame_names(model)
         self._coord_names = [str(n) for n in info.coordinate_names]
         self._param_names = [str(n) for n in info.parameter_names]
@@ -600,7 +609,9 @@ class McapRecorder:
                 if self._ref_markers:
                     self._write_reference_markers(sample, t_ns, stamp)
         if sample.control_tick:
-            self._write_control(sample, t_ns)
+            if self._ticks % self._state_every_ticks == 0:
+                self._write_control(sample, t_ns)
+            self._ticks += 1
         if self._param_names and k % self._est_every == 0:
             self._write_estimates(sample, t_ns)
 

@@ -271,6 +271,15 @@ def test_a_big_scene_is_re_sent_less_often(tmp_path):
     assert any("re-sent every" in msg.message and msg.level == 3 for t, _, _, msg in decoded if t == "/log")
 
 
+def test_state_rate_keeps_every_nth_tick(tmp_path):
+    plant = TwoLinkPlant(write_model(tmp_path))
+    rec = McapRecorder(tmp_path / "slow.mcap", state_rate=50.0)
+    simulate(plant, AdaptivePD(), sine_reference(1.0), recorders=[rec], progress=False)
+    times = [m.log_time for t, _, m, _ in _decoded(tmp_path / "slow.mcap") if t == "/joint_states"]
+    assert len(times) == 50  # 250 Hz ticks, every 5th kept
+    assert np.allclose(np.diff(times), 20_000_000)
+
+
 def test_same_run_gives_byte_identical_file(tmp_path):
     a, _, _ = _run(tmp_path, "a.mcap", duration=0.5)
     b, _, _ = _run(tmp_path, "b.mcap", duration=0.5)
