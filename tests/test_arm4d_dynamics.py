@@ -191,3 +191,20 @@ def test_identifiable_combinations(models):
         assert np.abs(model.mass_matrix() - M0).max() > 1e-3
     finally:
         model.set_parameters(np.zeros(14))
+
+
+@pytest.mark.parametrize("fidelity", ["original", "corrected"])
+def test_fused_control_terms_equal_separate_terms(kin_model, fidelity):
+    """The hot-path ``control_terms`` returns what the separate methods return."""
+    model = T.controller_model(kin_model, "link34", fidelity)
+    rng = np.random.default_rng(9)
+    for _ in range(5):
+        model.set_parameters(rng.normal(size=14))
+        q, qd, zeta, zeta_dot, xi = P.Q_INIT + rng.normal(size=4), *rng.normal(size=(4, 4))
+        model.update(q, qd)
+        comp, phi, xMx = model.control_terms(zeta, zeta_dot, xi)
+        M = model.mass_matrix()
+        C = model.coriolis_matrix()
+        close(comp, M @ zeta_dot + C @ zeta - model.generalized_force(), 1e-12)
+        close(phi, model.regressor(zeta, zeta_dot), 1e-12)
+        assert abs(xMx - xi @ M @ xi) < 1e-12 * abs(xi @ M @ xi)

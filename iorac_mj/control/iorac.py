@@ -226,7 +226,13 @@ class IORACController:
         zeta = ref.rd - g.K1 @ eps
         zeta_dot = ref.rdd - g.K1 @ (qd - ref.rd)
         xi = qd - zeta
-        tau_model = self.model.compensation(zeta, zeta_dot)
+        fused = getattr(self.model, "control_terms", None)
+        if fused is not None:
+            tau_model, Phi, kinetic = fused(zeta, zeta_dot, xi)
+        else:
+            tau_model = self.model.compensation(zeta, zeta_dot)
+            Phi = self.model.regressor(zeta, zeta_dot) if g.adapt and len(self.theta) else None
+            kinetic = xi @ self.model.mass_matrix() @ xi
         tau_fb = -(self.feedback_gain() @ xi)
         if g.feedback == "smc":
             tau_fb -= g.smc_gain * np.tanh(g.smc_slope * xi)
@@ -236,14 +242,9 @@ class IORACController:
         else:
             u = np.linalg.solve(B, tau_model + tau_fb)
             u_fb = np.linalg.solve(B, tau_fb)
-        if hasattr(self.model, "mass_quadratic"):
-            kinetic = self.model.mass_quadratic(xi)
-        else:
-            kinetic = xi @ self.model.mass_matrix() @ xi
         lyapunov = 0.5 * kinetic + 0.5 * eps @ g.K3 @ eps
         extras = {"xi": xi, "tracking_error": eps, "lyapunov": lyapunov}
         if g.adapt and len(self.theta):
-            Phi = self.model.regressor(zeta, zeta_dot)
             self.theta = self.theta - self._gamma_dt * (Phi @ xi)
             self.model.set_parameters(self.theta)
         return ControlOutput(u=u, u_feedback=u_fb, extras=extras)

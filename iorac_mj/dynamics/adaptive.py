@@ -125,6 +125,8 @@ class AdaptiveChainModel:
             self._basis = bases[0]
             self._k = len(bases[0])
             self._unc_points = np.array([self.chain._term_point[i] for i in self._unc_term], dtype=int)
+            # positions of those points among the chain's point-level arrays
+            self._unc_slot = np.searchsorted(self.chain._pts, self._unc_points)
             self._unc_load_idx = np.array(self._unc_loads)
             width = self._k + 4
             self._flat_layout = np.array([b * width + j for b, j in self.layout], dtype=int)
@@ -174,6 +176,52 @@ class AdaptiveChainModel:
     def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """``M̂ ζ̇ + Ĉ ζ − Q̂_F − Q̂_U`` with the current parameters (generalized force)."""
         return self.chain.inertial_force(zeta, zeta_dot, self.factorization) - self.generalized_force()
+
+    def control_terms(
+        self, zeta: np.ndarray, zeta_dot: np.ndarray, xi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """One control tick's terms in one pass, sharing the Jacobian products:
+        ``(compensation(ζ, ζ̇), regressor(ζ, ζ̇), ξᵀ M̂ ξ)`` (same values as the three
+        separate methods; this is the hot path of a closed-loop run)."""
+        ch = self.chain
+        Z = np.stack((zeta_dot, zeta, ch.qd, xi), axis=1)  # (n, 4)
+        A = ch._J @ Z  # (p, 6, 4): J ζ̇, J ζ, J q̇, J ξ per point
+        Ad = ch._Jd @ zeta  # (p, 6)
+        acc = A[:, :, 0] + Ad  # J ζ̇ + J̇ ζ
+        av, aw = acc[:, :3], acc[:, 3:]
+        bw, omega = A[:, 3:, 1], A[:, 3:, 2]
+        Iw = ch._world_inertia()
+        mass = ch._pt_mass
+        # M ζ̇ + C ζ
+        tw = (Iw @ aw[:, :, None])[:, :, 0]
+        if self.factorization == "consistent":
+            tw += cross_axis(omega, (Iw @ bw[:, :, None])[:, :, 0], axis=-1)
+        else:
+            tw -= cross_axis((Iw @ omega[:, :, None])[:, :, 0], bw, axis=-1)
+        force = np.concatenate(((mass[:, None] * av), tw), axis=1)  # (p, 6)
+        inertial = (force[:, None, :] @ ch._J)[:, 0].sum(axis=0)
+        compensation = inertial - ch.gravity_force() - ch.damping_force()
+        # ξᵀ M ξ
+        xv, xw = A[:, :3, 3], A[:, 3:, 3]
+        xMx = float(mass @ (xv * xv).sum(axis=1) + (xw[:, None, :] @ Iw @ xw[:, :, None]).sum())
+        if not self._batched:
+            return compensation, self.regressor(zeta, zeta_dot), xMx
+        # regressor of the uncertain bodies (their points are among the chain's points)
+        u = self._unc_slot
+        Jv, Jw = ch._Jv[u], ch._Jw[u]
+        R = ch.rotation[self._rot_body]
+        B, k = len(u), self._k
+        local = np.empty((B, k + 4, ch.nv))
+        local[:, 0] = (av[u][:, None, :] @ Jv)[:, 0]
+        Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
+        Ea = (Ew @ aw[u][:, None, :, None])[..., 0]
+        Eb = (Ew @ bw[u][:, None, :, None])[..., 0]
+        Ea += cross_axis(np.broadcast_to(omega[u][:, None, :], Eb.shape), Eb, axis=-1)
+        local[:, 1 : 1 + k] = Ea @ Jw
+        load_rows = ch.gravity * ch.load_z_jacobians()[self._unc_load_idx]
+        local[:, 0] += load_rows[:, 3]
+        local[:, 1 + k :] = load_rows[:, :3] - load_rows[:, 3:4]
+        return compensation, local.reshape(B * (k + 4), ch.nv)[self._flat_layout], xMx
 
     def mass_quadratic(self, v: np.ndarray) -> float:
         """``vᵀ M̂ v``."""

@@ -130,18 +130,25 @@ class ChainDynamics:
         self._load_offsets = np.array([p.offset for p in self.loads]).reshape(-1, 3)
 
         n_points = len(self._points)
-        self.jacp = np.zeros((n_points, 3, self.nv))
-        self.jacr = np.zeros((n_points, 3, self.nv))
-        self.jacp_dot = np.zeros((n_points, 3, self.nv))
-        self.jacr_dot = np.zeros((n_points, 3, self.nv))
-        self._fd_jacp = np.zeros((n_points, 3, self.nv))
-        self._fd_jacr = np.zeros((n_points, 3, self.nv))
+        # Stacked [Jv; Jω] per point; jacp/jacr (and their derivatives) are views of it,
+        # and each point's (3, nv) block is C-contiguous as mj_jac requires.
+        self.jac = np.zeros((n_points, 6, self.nv))
+        self.jac_dot = np.zeros((n_points, 6, self.nv))
+        self._fd_jac = np.zeros((n_points, 6, self.nv))
+        self.jacp, self.jacr = self.jac[:, :3], self.jac[:, 3:]
+        self.jacp_dot, self.jacr_dot = self.jac_dot[:, :3], self.jac_dot[:, 3:]
+        self._fd_jacp, self._fd_jacr = self._fd_jac[:, :3], self._fd_jac[:, 3:]
+        self._views = {
+            id(arr): [(arr[i, :3], arr[i, 3:]) for i in range(n_points)]
+            for arr in (self.jac, self.jac_dot, self._fd_jac)
+        }
         self._point_world = np.zeros((n_points, 3))
         self._zero_offset = [not np.any(off) for _, off in self._points]
         self._rebuild_term_arrays()
         self._load_pts = np.array([self._load_body_point[p.body_id] for p in self.loads], dtype=int)
         self._load_body_ids = np.array([p.body_id for p in self.loads], dtype=int)
         self._load_z = None
+        self._Iw = None
         self.q = np.zeros(model.nq)
         self.qd = np.zeros(self.nv)
 
@@ -163,6 +170,7 @@ class ChainDynamics:
         self._pts = np.unique(self._term_point) if len(self.terms) else np.zeros(0, int)
         self._pt_body = np.array([self._points[i][0] for i in self._pts], dtype=int)
         self._term_slot = np.searchsorted(self._pts, self._term_point)
+        self._all_points = np.array_equal(self._pts, np.arange(len(self._points)))
         self._aggregate()
 
     def _aggregate(self) -> None:
@@ -175,6 +183,7 @@ class ChainDynamics:
     def set_term(self, index: int, mass: float | None = None, inertia: np.ndarray | None = None) -> None:
         """Change the mass [kg] and/or inertia (3×3, body axes) of term ``index``."""
         slot = self._term_slot[index]
+        self._Iw = None
         if mass is not None:
             self._pt_mass[slot] += float(mass) - self._term_mass[index]
             self.terms[index].mass = float(mass)
@@ -196,15 +205,17 @@ class ChainDynamics:
         raise KeyError(name)
 
     # ---------------------------------------------------------------------- evaluation
-    def _jacobians(self, data: mujoco.MjData, jacp: np.ndarray, jacr: np.ndarray) -> None:
+    def _jacobians(self, data: mujoco.MjData, jac: np.ndarray) -> None:
         m = self.model
+        views = self._views[id(jac)]
         for i, (body, offset) in enumerate(self._points):
             if self._zero_offset[i]:
                 point = data.xpos[body]
             else:
                 point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
             self._point_world[i] = point
-            mujoco.mj_jac(m, data, jacp[i], jacr[i], point, body)
+            jp, jr = views[i]
+            mujoco.mj_jac(m, data, jp, jr, point, body)
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Evaluate the kinematics, all Jacobians and their time derivatives at (q, q̇)."""
@@ -215,12 +226,14 @@ class ChainDynamics:
         d.qvel[:] = self.qd
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        self._jacobians(d, self.jacp, self.jacr)
+        self._jacobians(d, self.jac)
         self.rotation = d.xmat.reshape(-1, 3, 3)
         if self.jdot_mode == "exact":
             mujoco.mj_comVel(m, d)
+            views = self._views[id(self.jac_dot)]
             for i, (body, _) in enumerate(self._points):
-                mujoco.mj_jacDot(m, d, self.jacp_dot[i], self.jacr_dot[i], self._point_world[i], body)
+                jp, jr = views[i]
+                mujoco.mj_jacDot(m, d, jp, jr, self._point_world[i], body)
         else:
             fd = self._data_fd
             fd.qpos[:] = self.q
@@ -228,26 +241,30 @@ class ChainDynamics:
             mujoco.mj_kinematics(m, fd)
             mujoco.mj_comPos(m, fd)
             world = self._point_world.copy()
-            self._jacobians(fd, self._fd_jacp, self._fd_jacr)
+            self._jacobians(fd, self._fd_jac)
             self._point_world[:] = world
-            np.subtract(self._fd_jacp, self.jacp, out=self.jacp_dot)
-            np.subtract(self._fd_jacr, self.jacr, out=self.jacr_dot)
-            self.jacp_dot /= self.fd_step
-            self.jacr_dot /= self.fd_step
+            np.subtract(self._fd_jac, self.jac, out=self.jac_dot)
+            self.jac_dot *= 1.0 / self.fd_step
         # Point-level arrays used by M and C (terms summed per point).
-        idx = self._pts
-        self._Jv = self.jacp[idx]
-        self._Jw = self.jacr[idx]
-        self._Jv_dot = self.jacp_dot[idx]
-        self._Jw_dot = self.jacr_dot[idx]
+        if self._all_points:
+            J, Jd = self.jac, self.jac_dot
+        else:
+            J, Jd = self.jac[self._pts], self.jac_dot[self._pts]
+        self._J, self._Jd = J, Jd
+        self._Jv, self._Jw = J[:, :3], J[:, 3:]
+        self._Jv_dot, self._Jw_dot = Jd[:, :3], Jd[:, 3:]
         self._R_pt = self.rotation[self._pt_body]
         self._omega = self._Jw @ self.qd
+        self._Iw = None
         self._load_z = None
 
     # --------------------------------------------------------------------------- terms
     def _world_inertia(self) -> np.ndarray:
-        R = self._R_pt
-        return R @ self._pt_inertia @ R.transpose(0, 2, 1)
+        """Rʷ I Rᵀ per point (cached until the next update or inertia change)."""
+        if self._Iw is None:
+            R = self._R_pt
+            self._Iw = R @ self._pt_inertia @ R.transpose(0, 2, 1)
+        return self._Iw
 
     def mass_matrix(self) -> np.ndarray:
         """M(q) (nv×nv) [kg·m² for hinges] of the terms."""

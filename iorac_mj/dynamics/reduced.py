@@ -189,14 +189,17 @@ class ClosedChain:
         qp: np.ndarray,
         qp_dot: np.ndarray,
         *,
-        tol: float = 1e-14,
-        max_iter: int = 60,
+        tol: float = 1e-12,
+        max_iter: int = 100,
+        max_step: float = 0.5,
         what: str = "state",
     ) -> int:
         """Put ``data`` on the constraint manifold with preserved coordinates ``qp`` and
-        rates ``qp_dot``: Newton on all joint coordinates for
-        ``[r(q); p(q) − qp] = 0`` (so the preserved ones are held), starting from the
-        current ``data.qpos``; then ``qvel = J_c qp_dot``. Returns the iteration count.
+        rates ``qp_dot``: Newton on all joint coordinates for ``[r(q); p(q) − qp] = 0``
+        (so the preserved ones are held), starting from the current ``data.qpos``, with
+        steps clipped to ``max_step`` [rad or m]; one more step after ``tol`` is reached
+        (quadratic convergence takes the residual to round-off); hinge angles are wrapped
+        to (−π, π]; then ``qvel = J_c qp_dot``. Returns the iteration count.
 
         Raises:
             UserError: no closed pose found (Newton did not reach ``tol``).
@@ -204,26 +207,31 @@ class ClosedChain:
         m = self.model
         qp = np.asarray(qp, float)
         best = np.inf
+        converged = False
+        it = 0
         for it in range(max_iter):
             self.evaluate(data, with_dot=False)
             rows = self.rows(data)
             err = np.concatenate([rows.residual, self.preserved.values(data) - qp])
             size = float(np.max(np.abs(err)))
             best = min(best, size)
-            if size < tol:
+            if converged or not np.isfinite(size):
                 break
+            converged = size < tol
             G, _ = self.preserved.jacobian(data)
             step = np.linalg.lstsq(np.vstack([rows.jacobian, G]), err, rcond=None)[0]
+            longest = float(np.max(np.abs(step)))
+            if longest > max_step:
+                step *= max_step / longest
             data.qpos[:] -= step
-            if not np.all(np.isfinite(data.qpos)):
-                break
-        else:
-            it = max_iter
-        if not size < tol:
+        if not (converged and best < tol):
             raise UserError(
                 f"{what}: no closed pose of the chain with preserved coordinates {np.round(qp, 6).tolist()} "
-                f"(Newton stopped at residual {best:.3g} after {it} iterations)"
+                f"(Newton stopped at residual {best:.3g} after {it + 1} iterations)"
             )
+        hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+        adr = m.jnt_qposadr[hinge]
+        data.qpos[adr] = np.remainder(data.qpos[adr] + np.pi, 2 * np.pi) - np.pi
         data.qvel[:] = 0.0
         self.evaluate(data, with_dot=False)
         Jc, _ = self.rate_map(data, with_dot=False)
