@@ -34,7 +34,7 @@
 
   <option timestep="0.002" integrator="RK4" gravity="0 0 -9.8067" solver="Newton"
           iterations="50" tolerance="1e-14">
-    <flag contact="disable" refsafe="disable"/>
+    <flag contact="disable"/>
   </option>
 
   <default>
@@ -53,11 +53,14 @@
         <joint type="hinge" damping="0" armature="1e-10" limited="false"/>
       </default>
       <default class="closure">
-        <!-- timeconst 1 ms (below MuJoCo's 2-step "refsafe" floor, hence refsafe disabled),
-             critical damping, impedance 0.9999 everywhere: the loop stays closed to well
-             below 1e-6 m / 1e-6 rad in the experiments' motions
-             (tests/test_tawe_model.py measures it). -->
-        <equality solref="0.001 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+        <!-- Reference dynamics: timeconst 4 ms (= 2 steps, MuJoCo's "refsafe" floor),
+             critical damping; impedance 0.9999 everywhere. MuJoCo 4's reference
+             acceleration contains the J-dot qvel term, so on the manifold the loop is held
+             by the solve itself; iorac_mj.robots.tawe.load additionally scales the
+             regularisation (see EQUALITY_REGULARISATION_SCALE there). Measured in
+             tests/test_tawe_model.py: closure < 1e-8 m / 1e-7 rad in experiment-like
+             motion; the residual rate (≤ ~1e-5 m/s, rad/s) is RK4 truncation error. -->
+        <equality solref="0.004 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
       </default>
       <default class="frame_site">
         <site size="0.003" rgba="0.2 0.6 0.9 1"/>

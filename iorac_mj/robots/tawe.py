@@ -92,6 +92,12 @@ TIMESTEP = 0.002
 WRIST_ARMATURE = 1e-10
 
 
+#: factor on MuJoCo's inverse-inertia estimates that set the equality regularisation
+#: (see :func:`load`): smaller = stiffer constraint solve; 1e-4 gives ≈ 4e-6 relative
+#: error of the preserved accelerations against the exact constraint.
+EQUALITY_REGULARISATION_SCALE = 1e-4
+
+
 # ---------------------------------------------------------------------------------------
 # Rotations (spec §1: YPR triple v -> R_z(v3) R_y(v2) R_x(v1))
 # ---------------------------------------------------------------------------------------
@@ -239,7 +245,8 @@ TRUE_PARAMETERS = TaweParameters(
     b_exo=0.05,
     r_tet=0.2 / 3.0 * math.sqrt(6.0),
     l11=(-0.00628, 0.070, -0.041),
-    l12=(-0.0010113746, 0.0619873505, 0.02798),
+    # spec §3: l12 = −R_z(−10°)·[11.76, −60.87, −27.98] mm
+    l12=tuple(float(x) for x in -(rot_z(-10 * _DEG) @ np.array([0.01176, -0.06087, -0.02798]))),
     l13=(-0.005, -0.030, 0.001),
     l21=(-0.0686, 0.012, 0.0215),
     link_offsets=(0.120, 0.120, 0.030, 0.010, -0.025),
@@ -406,8 +413,11 @@ def build_spec(
         b.ipos = np.array(rb.com)
         b.explicitinertial = True
         site(sname).pos = np.array(rb.com)
-    # The hand's weight uses its own gravity scalar g_hand (spec §5.2): MuJoCo has one
-    # gravity, so g_hand != g is applied by the plant wrapper (gravcomp would need g_hand <= g).
+    # The hand's weight uses its own gravity scalar g_hand (spec §5.2); MuJoCo has one
+    # gravity, so the difference is a native gravity compensation of the hand body.
+    if p.g_hand > p.g:
+        raise ConfigError(f"tawe parameters '{p.name}': g_hand = {p.g_hand} > g = {p.g} cannot be modelled")
+    body("hand_adjust").gravcomp = 1.0 - p.g_hand / p.g if p.g > 0 else 0.0
     for jname in EXO_JOINTS:
         spec.joint(jname).damping = np.array([p.b_exo, 0.0, 0.0])  # linear damping only
     for tname in RATE_TENDONS:
@@ -439,9 +449,36 @@ def load(
     cad_meshes: str | os.PathLike | None = None,
     use_cad: bool | None = None,
 ) -> mujoco.MjModel:
-    """Compiled TAWE model with ``params`` (see :func:`build_spec`)."""
+    """Compiled TAWE model with ``params`` (see :func:`build_spec`).
+
+    Two compiled constants are changed (the model has no contacts or limits, so they only
+    act on the three equalities). MuJoCo regularises each constraint row with
+    ``R = (1 − d)/d · diagA``, ``diagA`` an inverse-inertia estimate taken at qpos0
+    (``dof_invweight0`` for joint equalities, ``body_invweight0`` for the weld), and with
+    the impedance ``d`` capped at 0.9999 the constraint accelerations keep an error of
+    ``≈ R/A`` (≈ 4 % of q̈_p on the fixture states). (1) On the wrist hinges the
+    estimate is ≈ 1/WRIST_ARMATURE (the redundant hinge motion has only the armature),
+    which would leave the wrist equalities nearly free; it is replaced by the hand's
+    rotational inverse inertia. (2) All estimates are scaled by
+    :data:`EQUALITY_REGULARISATION_SCALE` (1e-4), i.e. an effective impedance of
+    1 − 1e-8: q̈_p then matches the exact-constraint accelerations to ≈ 4e-6 relative
+    (tests/test_tawe_model.py). The reference dynamics (solref) are unchanged.
+    """
     spec, _ = build_spec(params, scene=scene, cad_meshes=cad_meshes, use_cad=use_cad)
-    return spec.compile()
+    model = spec.compile()
+    fix_wrist_invweight(model)
+    return model
+
+
+def fix_wrist_invweight(model: mujoco.MjModel) -> None:
+    """Set the wrist hinges' ``dof_invweight0`` to the hand's rotational inverse inertia
+    and scale every inverse-inertia estimate by :data:`EQUALITY_REGULARISATION_SCALE`
+    (see :func:`load`). Call once per compiled model."""
+    hand_rot = float(model.body_invweight0[model.body("hand_adjust").id, 1])
+    for j in WRIST_JOINTS:
+        model.dof_invweight0[model.jnt_dofadr[model.joint(j).id]] = hand_rot
+    model.dof_invweight0[:] *= EQUALITY_REGULARISATION_SCALE
+    model.body_invweight0[:] *= EQUALITY_REGULARISATION_SCALE
 
 
 # ---------------------------------------------------------------------------------------
@@ -470,6 +507,11 @@ class WristMap:
     rotation: np.ndarray
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross is ~20x slower on 3-vectors; this runs several times per plant step
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
     """Map the four wrist hinge angles (a1, c1, a2, c2) [rad] (and rates) to the study's
     (q_RUD, q_FE, q_SP) with the Jacobian G and its time derivative (analytic).
@@ -478,54 +520,51 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     ``ω_b = Σ_j w_j θ̇_j``, ``w_j = (R_{j+1}···R_4)ᵀ e_j``; the z-y-x Euler rates are
     ``E⁻¹(φ, θ) ω_b`` (spec §11), so ``G = P E⁻¹ W`` (P reorders to RUD, FE, SP).
     ``ẇ_j = −Ω_j × w_j`` with ``Ω_j = Σ_{k>j} w_k θ̇_k``, and ``Ė⁻¹`` follows from φ̇, θ̇.
+    ``G_dot`` and ``rates`` are zero when ``hinge_rates`` is None.
     """
-    th = np.asarray(hinges, float)
-    if th.shape != (4,):
-        raise ValueError(f"wrist_angles: expected 4 hinge angles, got shape {th.shape}")
-    thd = np.zeros(4) if hinge_rates is None else np.asarray(hinge_rates, float)
-    rots = [f(a) for f, a in zip(_ROTS, th)]
-    R = rots[0] @ rots[1] @ rots[2] @ rots[3]
-    # w_j: joint axis j in hand axes
-    W = np.zeros((3, 4))
-    tail = np.eye(3)  # R_{j+1} ... R_4
-    for j in range(3, -1, -1):
-        W[:, j] = tail.T @ _AXES[j]
-        tail = rots[j] @ tail
-    phi, theta, psi = euler_zyx(R)
+    a1, c1, a2, c2 = (float(x) for x in hinges)
+    r4 = rot_x(c2)
+    r34 = rot_z(a2) @ r4
+    r234 = rot_x(c1) @ r34
+    R = rot_z(a1) @ r234
+    # w_j = (R_{j+1}..R_4)^T e_j: z-axis rows / x-axis rows of the tails
+    W = np.empty((3, 4))
+    W[:, 3] = (1.0, 0.0, 0.0)
+    W[:, 2] = r4[2]  # (R_x(c2))^T e_z = third row of R_x(c2)
+    W[:, 1] = r34[0]
+    W[:, 0] = r234[2]
+    phi = math.atan2(R[2, 1], R[2, 2])
+    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    psi = math.atan2(R[1, 0], R[0, 0])
     sp, cp = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     if abs(ct) < 1e-9:
         raise UserError(f"wrist_angles: the supination-pronation angle {theta:.6g} rad is at the Euler singularity")
     tt = st / ct
-    Einv = np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])  # -> (φ̇, θ̇, ψ̇)
-    G_phi_theta_psi = Einv @ W
-    order = [2, 0, 1]  # (ψ, φ, θ) = (RUD, FE, SP)
-    G = G_phi_theta_psi[order]
-    omega_b = W @ thd
-    euler_rates = Einv @ omega_b  # (φ̇, θ̇, ψ̇)
-    phid, thetad = euler_rates[0], euler_rates[1]
-    # dW/dt
-    W_dot = np.zeros((3, 4))
+    # rows ordered (ψ̇, φ̇, θ̇) = (RUD, FE, SP) rates from ω_b
+    Einv = np.array([[0.0, sp / ct, cp / ct], [1.0, sp * tt, cp * tt], [0.0, cp, -sp]])
+    G = Einv @ W
+    angles = np.array([psi, phi, theta])
+    if hinge_rates is None:
+        return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=R)
+    thd = np.asarray(hinge_rates, float)
+    rates = G @ thd
+    phid, thetad = rates[1], rates[2]
+    W_dot = np.empty((3, 4))
     Omega = np.zeros(3)
     for j in range(3, -1, -1):
-        W_dot[:, j] = -np.cross(Omega, W[:, j])
+        W_dot[:, j] = -_cross(Omega, W[:, j])
         Omega = Omega + W[:, j] * thd[j]
-    c2 = ct * ct
+    c2_ = ct * ct
     Einv_dot = np.array(
         [
-            [0.0, cp * tt * phid + sp * thetad / c2, -sp * tt * phid + cp * thetad / c2],
+            [0.0, cp * phid / ct + sp * st * thetad / c2_, -sp * phid / ct + cp * st * thetad / c2_],
+            [0.0, cp * tt * phid + sp * thetad / c2_, -sp * tt * phid + cp * thetad / c2_],
             [0.0, -sp * phid, -cp * phid],
-            [0.0, cp * phid / ct + sp * st * thetad / c2, -sp * phid / ct + cp * st * thetad / c2],
         ]
     )
-    G_dot = (Einv_dot @ W + Einv @ W_dot)[order]
-    return WristMap(
-        angles=np.array([psi, phi, theta]),
-        rates=euler_rates[order],
-        G=G,
-        G_dot=G_dot,
-        rotation=R,
-    )
+    G_dot = Einv_dot @ W + Einv @ W_dot
+    return WristMap(angles=angles, rates=rates, G=G, G_dot=G_dot, rotation=R)
 
 
 def split_wrist_rotation(rud: float, fe: float, *, tol: float = 1e-14, max_iter: int = 50) -> tuple[float, float]:
@@ -748,3 +787,131 @@ def reduced_model(
     theta[:7] = params.uncertain
     reduced.set_parameters(theta)
     return reduced
+
+
+# ---------------------------------------------------------------------------------------
+# Plant wrapper (iorac_mj.sim.Plant protocol)
+# ---------------------------------------------------------------------------------------
+class TawePlant:
+    """The TAWE MuJoCo plant in the study's coordinates.
+
+    Input ``u = [u_RUD, u_FE, u_w1, u_w2]`` [N m]: the human torques (u_RUD about the
+    wrist base z axis, u_FE about the hand x axis, both on the hand; spec §5.3) and the
+    two TAWE motor torques, written to the four motors of the model.
+
+    :meth:`measure` returns the study's 9 coordinates ``q = [q_RUD, q_FE, q_SP, q_w1..q_w6]``
+    and rates, and ``sensors`` = MuJoCo's sensor data (IMU1/IMU2 frame quaternions and
+    positions, the IMU2 gyro, the exo joint angles; layout in the model's ``<sensor>``).
+
+    Hand damping on the Euler-angle rates: before every step the rate tendons' coefficients
+    are set to the rows of G at the step's start pose, so the damping force is
+    ``−b1 Gᵀ G θ̇`` with the live hinge rates in every RK4 stage and G held over the 2 ms
+    step (G changes by O(h |q̇|) within a step; exact at every state where the model is
+    evaluated with :meth:`forward`).
+
+    Args:
+        params: plant parameter set (default: the true one).
+        model: an already loaded model of ``params`` (else :func:`load` is called).
+        initial: (q_RUD, q_FE) [rad] of the initial closed pose (rates 0).
+    """
+
+    coordinate_names = COORDINATE_NAMES
+    input_names = INPUT_NAMES
+    n_inputs = 4
+
+    def __init__(
+        self,
+        params: TaweParameters = TRUE_PARAMETERS,
+        model: mujoco.MjModel | None = None,
+        *,
+        initial: Sequence[float] = (0.0, 0.0),
+    ):
+        self.params = params
+        self.model = model if model is not None else load(params)
+        self.data = mujoco.MjData(self.model)
+        self.chain = closed_chain(self.model)
+        self._pc = WristPreservedCoordinates(self.model)
+        m = self.model
+        self._wrist_q = self._pc.qpos
+        self._wrist_v = self._pc.dofs
+        self._exo_q = np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS])
+        self._exo_v = np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS])
+        self._actuators = np.array([m.actuator(a).id for a in ACTUATORS])
+        self._wrap = [int(m.tendon_adr[m.tendon(t).id]) for t in RATE_TENDONS]
+        for t in RATE_TENDONS:
+            if m.tendon_num[m.tendon(t).id] != 4:
+                raise ConfigError(f"tendon {t!r} must list the four wrist hinges")
+        self.initial = tuple(float(x) for x in initial)
+        if len(self.initial) != 2:
+            raise ConfigError(f"TawePlant.initial must be (q_RUD, q_FE), got {initial}")
+        self.u = np.zeros(4)
+        self.reset()
+
+    # ------------------------------------------------------------------ state helpers
+    def refresh_damping(self) -> WristMap:
+        """Set the rate tendons' coefficients to G at the current pose; returns the map."""
+        wm = wrist_angles(self.data.qpos[self._wrist_q])
+        prm = self.model.wrap_prm
+        for row, adr in zip(wm.G, self._wrap):
+            prm[adr : adr + 4] = row
+        return wm
+
+    def set_state(self, rud: float, fe: float, rud_dot: float = 0.0, fe_dot: float = 0.0,
+                  exo_guess: Sequence[float] | None = None) -> None:
+        """Closed pose with the given wrist angles/rates (:func:`set_wrist_state`)."""
+        set_wrist_state(self.model, self.data, rud, fe, rud_dot, fe_dot, exo_guess=exo_guess, chain=self.chain)
+        self.forward()
+
+    def forward(self) -> None:
+        """``mj_forward`` with the damping tendons refreshed (accelerations in ``data.qacc``)."""
+        self.refresh_damping()
+        mujoco.mj_forward(self.model, self.data)
+
+    def study_acceleration(self) -> np.ndarray:
+        """q̈ in the study's 9 coordinates from ``data.qacc`` (after :meth:`forward`)."""
+        S, S_dot, _ = study_jacobian(self.model, self.data)
+        return S @ self.data.qacc + S_dot @ self.data.qvel
+
+    def closure_error(self) -> dict[str, float]:
+        """Largest weld position error [m], weld rotation error [rad], wrist-equality error
+        [rad] and their rates [m/s, rad/s] at the current state."""
+        d = self.data
+        self.chain.evaluate(d, with_dot=False)
+        rows = self.chain.rows(d)
+        rate = rows.jacobian @ d.qvel
+        return {
+            "position": float(np.max(np.abs(rows.residual[0:3]))),
+            "rotation": float(np.max(np.abs(rows.residual[3:6]))),
+            "wrist": float(np.max(np.abs(rows.residual[6:]))),
+            "position_rate": float(np.max(np.abs(rate[0:3]))),
+            "rotation_rate": float(np.max(np.abs(rate[3:6]))),
+            "wrist_rate": float(np.max(np.abs(rate[6:]))),
+        }
+
+    # ---------------------------------------------------------------- Plant protocol
+    def reset(self) -> None:
+        """Closed pose at (q_RUD, q_FE) = ``initial`` from the exo joints at 0, at rest,
+        zero input. (The original starts from q = 0, which misses the manifold by ≈ 9 µm,
+        spec §14 item 7; this plant starts on it.)"""
+        mujoco.mj_resetData(self.model, self.data)
+        self.u = np.zeros(4)
+        self.data.ctrl[:] = 0.0
+        self.set_state(self.initial[0], self.initial[1], 0.0, 0.0, exo_guess=np.zeros(6))
+
+    def measure(self, t: float) -> Measurement:
+        d = self.data
+        wm = wrist_angles(d.qpos[self._wrist_q], d.qvel[self._wrist_v])
+        q = np.concatenate([wm.angles, d.qpos[self._exo_q]])
+        qd = np.concatenate([wm.G @ d.qvel[self._wrist_v], d.qvel[self._exo_v]])
+        return Measurement(t=t, q=q, qd=qd, sensors=d.sensordata.copy())
+
+    def apply(self, u: np.ndarray) -> None:
+        u = np.asarray(u, float)
+        if u.shape != (4,):
+            raise ValueError(f"TawePlant.apply: expected 4 inputs {INPUT_NAMES}, got shape {u.shape}")
+        self.u = u.copy()
+        self.data.ctrl[self._actuators] = u
+
+    def step(self) -> None:
+        self.refresh_damping()
+        mujoco.mj_step(self.model, self.data)
