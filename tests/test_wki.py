@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from iorac_mj.errors import ConfigError
+from iorac_mj.errors import ConfigError, SimulationError
 from iorac_mj.estimation.imu_noise import (
     ANGLE_NOISE_AMPLITUDE,
     NOISE_FREQUENCIES_HZ,
@@ -434,7 +434,7 @@ def test_bad_input_is_a_config_error():
         WkiSettings(process_base=-1.0)
     with pytest.raises(ConfigError, match="initial state"):
         WristKinematicsEKF(x0=np.zeros(5))
-    with pytest.raises(ConfigError, match="non-finite"):
+    with pytest.raises(SimulationError, match="not finite"):
         WristKinematicsEKF().step(np.array([1.0, 0, 0, 0]), np.array([np.nan, 0, 0]))
     with pytest.raises(ConfigError, match="model"):
         ImuNoise.draw(np.random.default_rng(0), model="frozen")

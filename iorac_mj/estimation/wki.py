@@ -42,6 +42,20 @@ Implementation notes:
   Jacobians have no component along the quaternion's radial direction; only ``y5``
   constrains the norm. (quat0 is renormalised after every update, so the values equal the
   un-normalised formulas.)
+
+Behaviour worth knowing (measured in tests/test_wki.py and on the TAWE plant):
+
+* Exactness: on a wrist of the model family (``r_w = 0`` exactly, e.g. a universal joint
+  with c_w = 1), without noise and from the true state, the estimate stays on the truth to
+  rounding *only with the κ_int rows off*: those rows pull the mean wrist angle towards 0
+  and move a true start by up to ~5e-3 rad over a few seconds of the protocol's motion.
+  The plant's two-joint wrist is only approximated by ``r_w`` with c_w = 0.5 (full Euler
+  angles vs. half-rotation angles agree to second order), so even then κ departs from
+  the true angles by ~1e-3 rad.
+* Convergence from the spec's x₀ with the spec's noise: the alignment and both
+  displacements converge within seconds (≈ 1° and ≈ 1 mm after 10 s); c_w moves slowly
+  (Q_b = 1e-8): ≈ 0.15 after 30 s, ≈ 0.5 after ≈ 80 s of motion. With the original's
+  frozen noise the constant position offset ends up in dd0 (≈ 0.7 mm).
 """
 
 from __future__ import annotations
@@ -53,7 +67,7 @@ import mujoco
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from iorac_mj.errors import ConfigError
+from iorac_mj.errors import ConfigError, SimulationError
 from iorac_mj.rotations import (
     complex_step_jacobian,
     euler_rate_matrix,
@@ -375,7 +389,7 @@ class WristKinematicsEKF(ExtendedKalmanFilter):
         u[_QMEAS] = q_meas
         u[_DMEAS] = d_meas
         if not math.isfinite(float(u.sum())):  # any NaN/inf makes the sum non-finite
-            raise ConfigError(f"WKI: non-finite IMU measurement at filter step {self.steps}: {u}")
+            raise SimulationError(self.steps * self.settings.dt, "WKI input [Q_meas, d_meas]", f"is not finite: {u}")
         self.u = u
         # prediction: Jacobians at the previous posterior and the current input
         self._x_predicted, F, F_v = self.prediction_jacobians(self.x, u)
