@@ -116,37 +116,35 @@ def _build_custom_messages() -> dict[str, type]:
         dependency=["google/protobuf/timestamp.proto"],
     )
 
-    def add_message(name: str, fields: list[tuple[str, int, int, str | None, bool]]) -> None:
+    def add_message(name: str, fields: list[tuple[str, int, int, str | None]]) -> None:
         msg = fdp.message_type.add(name=name)
-        for fname, ftype, label, type_name, optional in fields:
+        for fname, ftype, label, type_name in fields:
             f = msg.field.add(name=fname, number=len(msg.field) + 1, type=ftype, label=label)
             if type_name:
                 f.type_name = type_name
-            if optional:  # proto3 'optional': presence through a synthetic oneof
-                f.proto3_optional = True
-                f.oneof_index = len(msg.oneof_decl)
-                msg.oneof_decl.add(name=f"_{fname}")
 
     one, many = F.LABEL_OPTIONAL, F.LABEL_REPEATED
     ts = ".google.protobuf.Timestamp"
-    add_message("NamedValue", [("name", F.TYPE_STRING, one, None, False),
-                               ("value", F.TYPE_DOUBLE, one, None, False)])
+    # Plain proto3 fields only (no 'optional'): every protobuf reader, Foxglove's
+    # included, parses them; "not available" is NaN.
+    add_message("NamedValue", [("name", F.TYPE_STRING, one, None),
+                               ("value", F.TYPE_DOUBLE, one, None)])
     add_message("ControlState", [
-        ("timestamp", F.TYPE_MESSAGE, one, ts, False),
-        ("joint_names", F.TYPE_STRING, many, None, False),
-        ("tracking_error", F.TYPE_DOUBLE, many, None, False),  # q - r [rad]
-        ("feedback_torque", F.TYPE_DOUBLE, many, None, False),  # feedback part of the input
-        ("input", F.TYPE_DOUBLE, many, None, False),  # controller input held over the tick
-        ("disturbance", F.TYPE_DOUBLE, many, None, False),  # added to the input by the run
-        ("lyapunov", F.TYPE_DOUBLE, one, None, True),
-        ("diagnostics", F.TYPE_MESSAGE, many, ".iorac_mj.NamedValue", False),
+        ("timestamp", F.TYPE_MESSAGE, one, ts),
+        ("joint_names", F.TYPE_STRING, many, None),
+        ("tracking_error", F.TYPE_DOUBLE, many, None),  # q - r [rad]
+        ("feedback_torque", F.TYPE_DOUBLE, many, None),  # feedback part of the input
+        ("input", F.TYPE_DOUBLE, many, None),  # controller input held over the tick
+        ("disturbance", F.TYPE_DOUBLE, many, None),  # added to the input by the run
+        ("lyapunov", F.TYPE_DOUBLE, one, None),  # extras["lyapunov"], NaN when absent
+        ("diagnostics", F.TYPE_MESSAGE, many, ".iorac_mj.NamedValue"),  # other extras
     ])
-    add_message("ParameterEstimate", [("name", F.TYPE_STRING, one, None, False),
-                                      ("estimate", F.TYPE_DOUBLE, one, None, False),
-                                      ("true_value", F.TYPE_DOUBLE, one, None, True)])
+    add_message("ParameterEstimate", [("name", F.TYPE_STRING, one, None),
+                                      ("estimate", F.TYPE_DOUBLE, one, None),
+                                      ("true_value", F.TYPE_DOUBLE, one, None)])  # NaN: unknown
     add_message("ParameterEstimates", [
-        ("timestamp", F.TYPE_MESSAGE, one, ts, False),
-        ("parameters", F.TYPE_MESSAGE, many, ".iorac_mj.ParameterEstimate", False),
+        ("timestamp", F.TYPE_MESSAGE, one, ts),
+        ("parameters", F.TYPE_MESSAGE, many, ".iorac_mj.ParameterEstimate"),
     ])
     pool = descriptor_pool.DescriptorPool()
     ts_file = descriptor_pb2.FileDescriptorProto()
@@ -708,7 +706,7 @@ class McapRecorder:
         self._ref_items = list(self._ref_msg.joints)
         self._ctl_msg = ControlState(joint_names=names)
         self._est_msg = ParameterEstimates(parameters=[
-            ParameterEstimate(name=n, **({"true_value": self._true[i]} if self._true else {}))
+            ParameterEstimate(name=n, true_value=self._true[i] if self._true else math.nan)
             for i, n in enumerate(self._param_names)
         ])
         self._est_items = list(self._est_msg.parameters)
@@ -747,7 +745,7 @@ class McapRecorder:
         msg.feedback_torque[:] = sample.u_feedback.tolist()
         msg.input[:] = u
         msg.disturbance[:] = np.asarray(sample.disturbance, dtype=float).tolist()
-        msg.ClearField("lyapunov")
+        msg.lyapunov = math.nan
         del msg.diagnostics[:]
         for key, value in sample.extras.items():
             if key == "lyapunov":

@@ -172,7 +172,6 @@ def test_joint_states_control_and_estimates_match_the_run(run):
         np.testing.assert_allclose(msg.tracking_error, arrays["q"][k] - arrays["ref"][k], atol=1e-15)
         np.testing.assert_allclose(msg.feedback_torque, arrays["u_feedback"][k], atol=0)
         e, ed = arrays["q"][k] - arrays["ref"][k], arrays["qd"][k] - arrays["ref_d"][k]
-        assert msg.HasField("lyapunov")
         assert msg.lyapunov == pytest.approx(0.5 * (ed @ ed + (np.array([30.0, 15.0]) * e) @ e))
         assert [d.name for d in msg.diagnostics] == ["xi[0]", "xi[1]"]
     est = by_topic["/estimates"]
@@ -278,6 +277,37 @@ def test_state_rate_keeps_every_nth_tick(tmp_path):
     times = [m.log_time for t, _, m, _ in _decoded(tmp_path / "slow.mcap") if t == "/joint_states"]
     assert len(times) == 50  # 250 Hz ticks, every 5th kept
     assert np.allclose(np.diff(times), 20_000_000)
+
+
+class _PlainPD(AdaptivePD):
+    """No estimated parameters, no extras."""
+
+    parameter_names = ()
+
+    @property
+    def parameters(self):
+        return np.zeros(0)
+
+    def compute(self, m, ref):
+        out = super().compute(m, ref)
+        out.extras = {}
+        return out
+
+
+def test_controller_without_parameters_or_lyapunov(tmp_path):
+    plant = TwoLinkPlant(write_model(tmp_path))
+    simulate(plant, _PlainPD(), sine_reference(0.2), recorders=[McapRecorder(tmp_path / "pd.mcap")], progress=False)
+    decoded = _decoded(tmp_path / "pd.mcap")
+    assert "/estimates" not in {t for t, *_ in decoded}
+    control = [msg for t, _, _, msg in decoded if t == "/control"]
+    assert control and all(np.isnan(msg.lyapunov) and not msg.diagnostics for msg in control)
+
+
+def test_estimates_without_true_values_are_nan(tmp_path):
+    plant = TwoLinkPlant(write_model(tmp_path))
+    simulate(plant, AdaptivePD(), sine_reference(0.2), recorders=[McapRecorder(tmp_path / "e.mcap")], progress=False)
+    est = [msg for t, _, _, msg in _decoded(tmp_path / "e.mcap") if t == "/estimates"]
+    assert est and all(np.isnan(p.true_value) for msg in est for p in msg.parameters)
 
 
 def test_same_run_gives_byte_identical_file(tmp_path):
