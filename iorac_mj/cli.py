@@ -125,6 +125,9 @@ def _atomic(path: Path, write: Callable[[Path], None], suffix: str = "") -> Path
     tmp = Path(tmp_name)
     try:
         write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; outputs are ordinary files
         os.replace(tmp, path)
     finally:
         if tmp.exists():
