@@ -227,6 +227,9 @@ def replay_video(
         t_end = log.times[-1]
         n_frames = int(np.floor(t_end * fps + 1e-9)) + 1
         dq = np.zeros(m.nv)
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_frames, unit="frame", desc="replay", leave=False, disable=not sys.stderr.isatty())
         for j in range(n_frames):
             t = min(j / fps, t_end)
             k = int(np.searchsorted(log.times, t, side="right")) - 1
@@ -241,6 +244,8 @@ def replay_video(
                 data.mocap_quat[mid] = log.quat[k, b - 1]
             render.update_pose_quantities(m, data)
             writer.write(renderer.render(data))
+            bar.update(1)
+        bar.close()
         writer.close()
     except BaseException:
         writer.abort()

@@ -150,3 +150,31 @@ def test_replay_command_line_exit_code(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
     assert not (tmp_path / "x.mp4").exists()
+
+
+def test_qpos_fit_reproduces_body_poses_for_every_joint_type():
+    from iorac_mj.replay import QposFromPoses
+
+    xml = """<mujoco><worldbody>
+      <body name="target" mocap="true" pos="0.5 0 0"><geom type="box" size=".1 .1 .1"/></body>
+      <body name="free" pos="0 0 1"><freejoint/><geom type="box" size=".1 .2 .3"/>
+        <body name="ball" pos="0.2 0 0"><joint type="ball"/><geom type="capsule" size=".02" fromto="0 0 0 .2 0 0"/>
+          <body name="tip" pos="0.2 0 0"><joint type="slide" axis="1 0 0"/><joint type="hinge" axis="0 0 1"/>
+            <geom type="sphere" size=".03"/></body></body></body></worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    truth, check = mujoco.MjData(model), mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    fit = QposFromPoses(model)
+    q = model.qpos0.copy()
+    for _ in range(30):  # a random walk, fitted sample after sample as in a replay
+        mujoco.mj_integratePos(model, q, rng.normal(0.0, 0.1, model.nv), 1.0)
+        truth.qpos[:] = q
+        truth.mocap_pos[0] = rng.normal(size=3)
+        mujoco.mj_kinematics(model, truth)
+        q_fit, err = fit.solve(truth.xpos[1:].copy(), truth.xquat[1:].copy())
+        assert err < 1e-9
+        check.qpos[:] = q_fit
+        check.mocap_pos[:], check.mocap_quat[:] = fit.data.mocap_pos, fit.data.mocap_quat
+        mujoco.mj_kinematics(model, check)
+        np.testing.assert_allclose(check.xpos, truth.xpos, atol=1e-9)
+        np.testing.assert_allclose(np.abs(np.sum(check.xquat * truth.xquat, axis=1)), 1.0, atol=1e-9)
