@@ -104,6 +104,7 @@ class JointEKFController:
         self.parameter_names: Sequence[str] = tuple(inner.parameter_names)
         self._u_joint = 0.0
         self._last_t: float | None = None
+        self._observed_first = False
 
     def reset(self, measurement: Measurement) -> None:
         self.inner.reset(measurement)

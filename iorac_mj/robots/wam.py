@@ -246,25 +246,6 @@ def load_model(params: WamParameters = NOMINAL, *, scene: bool = False, timestep
     return build_spec(params, scene=scene, timestep=timestep).compile()
 
 
-def average_diagonal_inertia(
-    model: mujoco.MjModel, rng: np.random.Generator, n_samples: int = 500,
-    lower: np.ndarray | None = None, upper: np.ndarray | None = None,
-) -> np.ndarray:
-    """Mean of diag M(q) (armature included) over ``n_samples`` joint configurations drawn
-    uniformly in [lower, upper] (default: the joint limits) [kg m^2]."""
-    lo = JOINT_LOWER if lower is None else np.asarray(lower, float)
-    hi = JOINT_UPPER if upper is None else np.asarray(upper, float)
-    data = mujoco.MjData(model)
-    m_full = np.zeros((model.nv, model.nv))
-    acc = np.zeros(model.nv)
-    for _ in range(int(n_samples)):
-        data.qpos[:] = rng.uniform(lo, hi)
-        mujoco.mj_forward(model, data)
-        mujoco.mj_fullM(model, data, m_full)
-        acc += np.diag(m_full)
-    return acc / n_samples
-
-
 # ---------------------------------------------------------------------------------------
 # Plant wrapper (iorac_mj.sim.Plant protocol)
 # ---------------------------------------------------------------------------------------
