@@ -204,3 +204,9 @@ def test_cli_short_run_writes_the_cases(tmp_path, capsys):
     ref, q = data["ref"], data["q"]
     np.testing.assert_allclose(np.mean(np.abs(ref - q), axis=0), metrics["cases"]["computed_torque/noisy"]["JAE"], rtol=1e-12)
     assert "ekf_angle" in data.files and (out / "pid_tuning.csv").exists()
+    # same seed -> byte-identical arrays (noise drawn from the seeded Generator only)
+    out2 = tmp_path / "run2"
+    code, cap = _run_cli(["--duration", "1", "--no-mcap", "--no-figures", "--no-progress",
+                          "--controllers", "computed_torque", "--settings", "noisy", "--out", str(out2)], capsys)
+    assert code == 0, cap.err
+    assert (out2 / "computed_torque_noisy.npz").read_bytes() == (out / "computed_torque_noisy.npz").read_bytes()
