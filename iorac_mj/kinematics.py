@@ -289,7 +289,7 @@ def solve_ik(
     method: str = "lm",
     tol_position: float = 1e-9,
     tol_rotation: float = 1e-9,
-    max_iterations: int = 300,
+    max_iterations: int | None = None,
     damping: float = 0.05,
     max_step: float = 0.3,
     restarts: int = 6,
@@ -303,6 +303,9 @@ def solve_ik(
     * ``"dls"``: damped least squares ``dq = J^T (J J^T + damping^2 I)^-1 e``;
     * ``"lm"``: Levenberg-Marquardt ``dq = (J^T J + mu diag(J^T J + eps))^-1 J^T e`` with
       ``mu`` adapted (smaller after a successful step, larger after a rejected one).
+
+    ``max_iterations`` per attempt defaults to 300 for LM and 2000 for DLS (whose fixed
+    damping makes the last digits converge slowly).
 
     A local solver can stall against a joint limit; when the first attempt from ``q_init``
     fails, up to ``restarts`` further attempts start from the middle of the joint range and
@@ -322,6 +325,8 @@ def solve_ik(
         raise ConfigError(f"IK initial guess must hold {kin.n} finite joint angles")
     lo = np.where(np.isfinite(kin.lower), kin.lower, -np.pi)
     hi = np.where(np.isfinite(kin.upper), kin.upper, np.pi)
+    if max_iterations is None:
+        max_iterations = 300 if method == "lm" else 2000
     rng = np.random.default_rng(seed)
     guesses = [q_init, 0.5 * (lo + hi)] + [rng.uniform(lo, hi) for _ in range(max(restarts - 1, 0))]
     best: IKResult | None = None

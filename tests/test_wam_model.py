@@ -216,7 +216,7 @@ def test_ik_reaches_random_targets(kin, method):
         q_true = random_q(rng, 0.8)
         target = kin.pose(q_true)
         start = np.clip(q_true + rng.normal(0, 0.4, 7), wam.JOINT_LOWER, wam.JOINT_UPPER)
-        res = K.solve_ik(kin, target, start, method=method, max_iterations=2000)
+        res = K.solve_ik(kin, target, start, method=method)
         assert np.all(res.q >= wam.JOINT_LOWER) and np.all(res.q <= wam.JOINT_UPPER)
         dp, dr = K.pose_error(target, kin.pose(res.q))
         assert dp < 1e-6 and dr < 1e-6
