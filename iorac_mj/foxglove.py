@@ -434,6 +434,9 @@ class McapRecorder:
         scene_bytes_per_second: float = 1e6,
     ):
         self.path = Path(path)
+        for what, rate in (("tf_rate", tf_rate), ("estimates_rate", estimates_rate), ("state_rate", state_rate)):
+            if rate is not None or what != "state_rate":
+                _every(rate, 1.0, what)  # validates: a positive number of Hz
         self.tf_rate = tf_rate
         self.estimates_rate = estimates_rate
         self.state_rate = state_rate

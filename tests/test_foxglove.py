@@ -360,8 +360,9 @@ def test_bad_input_gives_one_line_errors_and_no_file(tmp_path):
     with pytest.raises(ConfigError, match="no site named 'tip_site'"):
         simulate(plant, AdaptivePD(), ref, progress=False,
                  recorders=[McapRecorder(tmp_path / "x.mcap", markers=[SiteMarkers(["tip_site"])])])
-    with pytest.raises(ConfigError, match="tf_rate"):
-        simulate(plant, AdaptivePD(), ref, recorders=[McapRecorder(tmp_path / "x.mcap", tf_rate=0)], progress=False)
+    for bad in ({"tf_rate": 0}, {"estimates_rate": -1.0}, {"state_rate": float("nan")}, {"scene_period": 0}):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            McapRecorder(tmp_path / "x.mcap", **bad)
     with pytest.raises(ConfigError, match="true_parameters"):
         simulate(plant, AdaptivePD(), ref, recorders=[McapRecorder(tmp_path / "x.mcap")], progress=False,
                  true_parameters=[1.0, 2.0, 3.0])
