@@ -322,3 +322,30 @@ def test_energy_balance_without_damping():
     assert kinetic_peak > 1e-3  # it really moved
     gap = abs((e1 - e0) - work) / max(abs(work), abs(e1 - e0))
     assert gap < 1e-6, f"energy change {e1 - e0:.6g} J vs work {work:.6g} J (relative gap {gap:.2e})"
+
+
+def test_load_writes_dynamic_parameters_through_mjspec():
+    """A modified parameter set: MuJoCo's inertia matrix and weights (hand gravity scaled
+    by g_hand through gravcomp) equal the rigid-body sums of the same parameters."""
+    from iorac_mj.dynamics.chain import ChainDynamics
+
+    p = tawe.TRUE_PARAMETERS
+    modified = replace(
+        p,
+        name="modified",
+        g_hand=0.5 * p.g,
+        hand=tawe.RigidBodyParameters(0.5, (0.0, 0.02, -0.01), (1e-3, 1e-4, -2e-4, 8e-4, 1e-4, 1.2e-3)),
+        exo=(tawe.RigidBodyParameters(0.092, (0.01, 0.02, -0.01), (3e-4, 2e-5, -1e-5, 2e-4, 3e-5, 4e-4)),) + p.exo[1:],
+    )
+    m = tawe.load(modified)
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.random.default_rng(0).uniform(-1, 1, m.nq)
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    terms, loads = tawe.dynamics_terms(m, modified)
+    chain = ChainDynamics(m, terms, loads, gravity=modified.g)
+    chain.update(d.qpos.copy(), d.qvel.copy())
+    np.testing.assert_allclose(M, chain.mass_matrix() + np.diag(m.dof_armature), rtol=0, atol=1e-15)
+    weights = -d.qfrc_bias + d.qfrc_gravcomp  # at rest: gravity and its compensation only
+    np.testing.assert_allclose(weights, chain.gravity_force(), rtol=0, atol=1e-14)

@@ -1,0 +1,338 @@
+"""Reduced 2-DOF TAWE dynamics (iorac_mj.dynamics.reduced + iorac_mj.robots.tawe) against
+the original model's values (tests/fixtures/tawe_dynamics.json) and against MuJoCo itself.
+
+Tolerances: relative to the largest entry, 1e-6 as the issue asks (they agree to ~1e-9;
+C̄ and J̇_c carry the fixture's central-difference error). The MuJoCo plant's inertia
+includes the wrist hinges' 1e-10 kg m² armature (≈ 1.4e-8 of M̄). Finite differences in
+this file (independent checks of analytic derivatives) use central steps of 1e-6.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from iorac_mj.dynamics.reduced import reduce_dynamics
+from iorac_mj.robots import tawe
+
+FIXTURE = json.loads((Path(__file__).parent / "fixtures" / "tawe_dynamics.json").read_text())
+SAMPLES = FIXTURE["samples"]
+REL = 1e-6
+EPS = 1e-6
+
+
+def rel_err(actual, expected) -> float:
+    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
+    return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return tawe.load()
+
+
+@pytest.fixture(scope="module")
+def reduced(model):
+    return tawe.reduced_model(model=model)
+
+
+@pytest.fixture(scope="module")
+def states(model):
+    """(qpos, qvel) of every fixture sample placed on the manifold."""
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    out = []
+    for s in SAMPLES:
+        q, qd = np.array(s["q"]), np.array(s["qd"])
+        tawe.set_wrist_state(model, data, q[0], q[1], qd[0], qd[1], exo_guess=q[3:], chain=chain)
+        out.append((data.qpos.copy(), data.qvel.copy()))
+    return out
+
+
+def place(model, data, chain, qp, qp_dot, exo_guess):
+    tawe.set_wrist_state(model, data, qp[0], qp[1], qp_dot[0], qp_dot[1], exo_guess=exo_guess, chain=chain)
+
+
+# --------------------------------------------------------------------- fixture values
+def test_reduced_terms_match_fixture(model, reduced, states):
+    worst = {}
+    for s, (qpos, qvel) in zip(SAMPLES, states):
+        terms = reduced.update(qpos, qvel)
+        data = reduced.data
+        S, S_dot, _ = tawe.study_jacobian(model, data)
+        checks = {
+            "M_red": (terms.M, s["M_red"]),
+            "C_red": (terms.C, s["C_red"]),
+            "h_red": (terms.h, s["h_red"]),
+            "Ju2T": (terms.inputs["tawe"], s["Ju2T"]),
+            "Ju1T": (terms.inputs["human"], s["Ju1T"]),
+            "Jc": (S @ terms.Jc, s["Jc"]),
+            "Jc_dot": (S_dot @ terms.Jc + S @ terms.Jc_dot, s["Jc_dot"]),
+        }
+        for key, (actual, expected) in checks.items():
+            worst[key] = max(worst.get(key, 0.0), rel_err(actual, expected))
+    assert all(v < REL for v in worst.values()), worst
+
+
+def test_fixture_reduced_identity_with_our_terms(reduced, states):
+    """M̄ qdd_ideal(1:2) + C̄ q̇_p = h̄ + B u_exo with our terms and the fixture's
+    exact-constraint accelerations."""
+    for s, (qpos, qvel) in zip(SAMPLES, states):
+        t = reduced.update(qpos, qvel)
+        lhs = t.M @ np.array(s["qdd_ideal"][:2]) + t.C @ np.array(s["qd"][:2])
+        rhs = t.h + t.inputs["tawe"] @ np.array(s["u_exo"])
+        assert rel_err(lhs, rhs) < 1e-7
+
+
+def test_mujoco_plant_terms_reduce_to_fixture(model, states):
+    """Only MuJoCo: J_cᵀ M J_c (mj_fullM), J_cᵀ × (gravity + passive) and the velocity
+    term from qfrc_bias reproduce M_red, h_red and C_red q̇_p."""
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    plant = tawe.TawePlant(model=model)
+    M = np.zeros((model.nv, model.nv))
+    for s, (qpos, qvel) in zip(SAMPLES, states):
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        chain.evaluate(data)
+        Jc, Jc_dot = chain.rate_map(data)
+        plant.data.qpos[:], plant.data.qvel[:] = qpos, qvel
+        plant.forward()
+        mujoco.mj_fullM(model, plant.data, M)
+        bias = plant.data.qfrc_bias.copy()
+        passive = plant.data.qfrc_passive.copy()
+        plant.data.qvel[:] = 0.0
+        mujoco.mj_forward(model, plant.data)
+        gravity = -plant.data.qfrc_bias.copy()
+        velocity = bias + gravity  # c(q, q̇): MuJoCo's bias less its gravity part
+        assert rel_err(Jc.T @ M @ Jc, s["M_red"]) < REL
+        assert rel_err(Jc.T @ (gravity + passive), s["h_red"]) < REL
+        qdp = np.array(s["qd"][:2])
+        c_red = Jc.T @ velocity + Jc.T @ M @ Jc_dot @ qdp
+        assert np.abs(c_red - np.array(s["C_red"]) @ qdp).max() < REL * np.abs(s["h_red"]).max()
+
+
+# ---------------------------------------------------------------- rate map identities
+def test_rate_map_spans_mujoco_equality_null_space(model, states):
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    for qpos, qvel in states[::5]:
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(model, data)
+        efc_J = data.efc_J[: data.nefc * model.nv].reshape(data.nefc, model.nv)
+        Jc, _ = chain.rate_map(data)
+        assert np.abs(efc_J @ Jc).max() < 1e-12
+        G, _ = chain.preserved.jacobian(data)
+        np.testing.assert_allclose(G @ Jc, np.eye(2), atol=1e-13)
+        np.testing.assert_allclose(Jc @ (G @ qvel), qvel, atol=1e-12)
+
+
+def test_rate_map_derivative_by_central_differences(model, states):
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    for k in (2, 11, 19):
+        qpos, qvel = states[k]
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        chain.evaluate(data)
+        Jc, Jc_dot = chain.rate_map(data)
+        qp = chain.preserved.values(data)
+        G, _ = chain.preserved.jacobian(data)
+        qdp = G @ qvel
+        exo = qpos[4:]
+        plus, minus = [], []
+        for sign, store in ((1, plus), (-1, minus)):
+            place(model, data, chain, qp + sign * EPS * qdp, qdp, exo)
+            store.append(chain.rate_map(data, with_dot=False)[0])
+        fd = (plus[0] - minus[0]) / (2 * EPS)
+        assert rel_err(Jc_dot, fd) < 1e-6
+
+
+# -------------------------------------------------------------- structural identities
+def test_reduced_mass_matrix_spd_and_skew_identity(model, states):
+    """M̄ is SPD; with the consistent factorisation Ṁ̄ − 2C̄ is skew-symmetric (Ṁ̄ by
+    central differences along the motion on the manifold)."""
+    consistent = tawe.reduced_model(model=model, factorization="consistent")
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    for k in (0, 8, 16, 24):
+        qpos, qvel = states[k]
+        t = consistent.update(qpos, qvel)
+        assert np.allclose(t.M, t.M.T, rtol=0, atol=1e-15)
+        assert np.linalg.eigvalsh(t.M)[0] > 0
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        chain.evaluate(data)
+        qp = chain.preserved.values(data)
+        qdp = chain.preserved.jacobian(data)[0] @ qvel
+        Ms = []
+        for sign in (1, -1):
+            place(model, data, chain, qp + sign * EPS * qdp, qdp, qpos[4:])
+            Ms.append(consistent.update(data.qpos.copy(), data.qvel.copy()).M)
+        M_dot = (Ms[0] - Ms[1]) / (2 * EPS)
+        N = M_dot - 2 * t.C
+        assert np.abs(N + N.T).max() < 1e-6 * np.abs(M_dot).max()
+    # the original factorisation gives the same C̄ q̇_p but is not skew in general
+    original = tawe.reduced_model(model=model)
+    qpos, qvel = states[8]
+    to = original.update(qpos, qvel)
+    tc = consistent.update(qpos, qvel)
+    chain.evaluate(data)
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    chain.evaluate(data)
+    qdp = chain.preserved.jacobian(data)[0] @ qvel
+    np.testing.assert_allclose(to.C @ qdp, tc.C @ qdp, atol=1e-12)
+
+
+def test_tetrahedron_input_matrix_by_finite_differences(model, reduced, states):
+    """B_μ[:, k] = −g ∂z_k/∂q_p (vertex heights differentiated along the manifold)."""
+    data = mujoco.MjData(model)
+    chain = tawe.closed_chain(model)
+    g = tawe.TRUE_PARAMETERS.g
+    for k in (4, 17):
+        qpos, qvel = states[k]
+        t = reduced.update(qpos, qvel)
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        chain.evaluate(data)
+        qp = chain.preserved.values(data)
+        Bmu_fd = np.zeros((2, 4))
+        for i in range(2):
+            heights = []
+            for sign in (1, -1):
+                place(model, data, chain, qp + sign * EPS * np.eye(2)[i], np.zeros(2), qpos[4:])
+                heights.append(np.array([data.site(s).xpos[2] for s in tawe.TETRAHEDRON_SITES]))
+            Bmu_fd[i] = -g * (heights[0] - heights[1]) / (2 * EPS)
+        assert rel_err(t.inputs["mu"], Bmu_fd) < 1e-7
+
+
+# ------------------------------------------------------------- reduced identity, plant
+def test_reduced_identity_holds_on_the_mujoco_plant(model, reduced, states):
+    """M̄ q̈_p + C̄ q̇_p = h̄ + B u + B_h u_h with q̈_p from MuJoCo's forward dynamics,
+    at the fixture states (random human torques added) and along a short run."""
+    rng = np.random.default_rng(7)
+    plant = tawe.TawePlant(model=model)
+
+    def residual(u: np.ndarray) -> float:
+        plant.apply(u)
+        plant.forward()
+        qdd = plant.study_acceleration()[:2]
+        t = reduced.update(plant.data.qpos.copy(), plant.data.qvel.copy())
+        meas = plant.measure(0.0)
+        lhs = t.M @ qdd + t.C @ meas.qd[:2]
+        rhs = t.h + t.inputs["tawe"] @ u[2:] + t.inputs["human"] @ u[:2]
+        return float(np.abs(lhs - rhs).max() / np.abs(np.r_[t.M @ qdd, t.h, t.inputs["tawe"] @ u[2:]]).max())
+
+    for s, (qpos, qvel) in zip(SAMPLES, states):
+        plant.data.qpos[:], plant.data.qvel[:] = qpos, qvel
+        u = np.r_[rng.uniform(-0.1, 0.1, 2), s["u_exo"]]
+        assert residual(u) < 1e-5
+    plant.reset()
+    u = np.array([0.02, -0.03, -0.1, 0.9])
+    for k in range(200):
+        plant.apply(u)
+        plant.step()
+        if k % 50 == 49:
+            assert residual(u) < 1e-5
+
+
+# --------------------------------------------------------------------- regressor
+def test_regressor_is_linear_in_the_uncertain_parameters(model, states):
+    consistent = tawe.reduced_model(model=model, factorization="consistent")
+    rng = np.random.default_rng(1)
+    theta = np.r_[0.3, rng.uniform(-1e-3, 1e-3, 6), 0.05, 0.1, 0.07]
+    for k in (3, 13):
+        qpos, qvel = states[k]
+        zeta, zeta_dot = rng.normal(size=2), rng.normal(size=2)
+        consistent.set_parameters(np.zeros(10))
+        consistent.update(qpos, qvel)
+        c0 = consistent.compensation(zeta, zeta_dot)
+        Phi = consistent.regressor(zeta, zeta_dot)
+        assert Phi.shape == (10, 2)
+        consistent.set_parameters(theta)
+        consistent.update(qpos, qvel)
+        c1 = consistent.compensation(zeta, zeta_dot)
+        np.testing.assert_allclose(c1 - c0, Phi.T @ theta, atol=1e-12 * max(1.0, np.abs(c1).max()))
+
+
+def test_regressor_against_a_mujoco_body(model, states):
+    """The uncertain body (mass at the ArmIMU2AdjustFrame origin, inertia in its axes)
+    merged into MuJoCo's hand body by the parallel-axis theorem, plus its tetrahedron
+    loads: Φᵀθ at ζ = q̇_p equals the change of MuJoCo's reduced M̄ ζ̇ + C̄ q̇_p, less
+    B_μ μ (gravity drops out of the comparison: only velocity terms and M̄ are used)."""
+    m_u, inertia = 0.2, np.array([[3e-4, 2e-5, -1e-5], [2e-5, 2e-4, 3e-5], [-1e-5, 3e-5, 4e-4]])
+    mu = np.array([0.03, 0.08, 0.05])
+    theta = np.r_[m_u, inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2], inertia[2, 2], mu]
+    hand = tawe.TRUE_PARAMETERS.hand
+    m_h, c_h = hand.mass, np.array(hand.com)
+    total = m_h + m_u
+    com = m_h * c_h / total
+
+    def shift(m: float, d: np.ndarray) -> np.ndarray:
+        return m * (d @ d * np.eye(3) - np.outer(d, d))
+
+    merged = hand.tensor() + shift(m_h, c_h - com) + inertia + shift(m_u, -com)
+    spec, _ = tawe.build_spec()
+    body = spec.body("hand_adjust")
+    body.mass = total
+    body.ipos = com
+    body.fullinertia = [merged[0, 0], merged[1, 1], merged[2, 2], merged[0, 1], merged[0, 2], merged[1, 2]]
+    heavy = spec.compile()
+    tawe.fix_wrist_invweight(heavy)
+    reduced = tawe.reduced_model(model=model, factorization="consistent")
+    rng = np.random.default_rng(2)
+
+    def mujoco_terms(mdl, qpos, qvel, zeta_dot):
+        d = mujoco.MjData(mdl)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        chain = tawe.closed_chain(mdl)
+        mujoco.mj_forward(mdl, d)
+        chain.evaluate(d)
+        Jc, Jc_dot = chain.rate_map(d)
+        M = np.zeros((mdl.nv, mdl.nv))
+        mujoco.mj_fullM(mdl, d, M)
+        bias = d.qfrc_bias.copy()
+        qdp = chain.preserved.jacobian(d)[0] @ qvel
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(mdl, d)
+        velocity = bias - d.qfrc_bias
+        return Jc.T @ M @ Jc @ zeta_dot + Jc.T @ velocity + Jc.T @ M @ Jc_dot @ qdp, qdp
+
+    for k in (6, 21):
+        qpos, qvel = states[k]
+        zeta_dot = rng.normal(size=2)
+        base, qdp = mujoco_terms(model, qpos, qvel, zeta_dot)
+        loaded, _ = mujoco_terms(heavy, qpos, qvel, zeta_dot)
+        t = reduced.update(qpos, qvel)
+        Phi = reduced.regressor(qdp, zeta_dot)
+        mu_full = np.r_[mu, m_u - mu.sum()]
+        expected = (loaded - base) - t.inputs["mu"] @ mu_full
+        assert rel_err(Phi.T @ theta, expected) < 1e-6
+
+
+def test_controller_model_knows_only_the_no_wki_column(model):
+    ctrl = tawe.reduced_model(tawe.CONTROLLER_NO_WKI, model=model)
+    full = ctrl.full.chain
+    hand = [t for t in full.terms if t.name == "hand_adjust"][0]
+    assert hand.mass == 0.0 and np.all(hand.tensor if hasattr(hand, "tensor") else hand.inertia == 0)
+    assert all(p.mass == 0.0 for p in full.loads if p.name.startswith(("hand_adjust", "uncertain")))
+    data = mujoco.MjData(model)
+    tawe.set_wrist_state(model, data, 0.1, -0.2, 0.5, 0.3)
+    t = ctrl.update(data.qpos.copy(), data.qvel.copy())
+    true = tawe.reduced_model(replace(tawe.TRUE_PARAMETERS, b_hand=0.0, b_exo=0.0,
+                                      hand=tawe.RigidBodyParameters(0.0, (0, 0, 0), (0,) * 6)), model=model)
+    np.testing.assert_allclose(t.h, true.update(data.qpos.copy(), data.qvel.copy()).h, atol=1e-14)
+
+
+def test_reduce_dynamics_formulas():
+    rng = np.random.default_rng(0)
+    Jc, Jcd = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
+    A = rng.normal(size=(5, 5))
+    M, C, Q = A @ A.T + np.eye(5), rng.normal(size=(5, 5)), rng.normal(size=5)
+    B = rng.normal(size=(5, 3))
+    r = reduce_dynamics(Jc, Jcd, M, C, Q, {"b": B})
+    np.testing.assert_allclose(r.M, Jc.T @ M @ Jc)
+    np.testing.assert_allclose(r.C, Jc.T @ C @ Jc + Jc.T @ M @ Jcd)
+    np.testing.assert_allclose(r.h, Jc.T @ Q)
+    np.testing.assert_allclose(r.inputs["b"], Jc.T @ B)
