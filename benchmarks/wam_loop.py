@@ -11,7 +11,7 @@ import time
 
 import mujoco
 
-from experiments.wam_joint_control import CONTROLLERS, StudyConfig, build_reference, run_case, tune
+from iorac_mj.studies.wam import CONTROLLERS, StudyConfig, build_reference, run_case, tune
 from iorac_mj.robots import wam
 
 

@@ -175,7 +175,7 @@ def test_plant_noise_saturation_and_bad_noise():
 
 
 def _run_cli(argv, capsys):
-    from experiments.wam_joint_control import main
+    from iorac_mj.studies.wam import main
     from iorac_mj.cli import run_main
 
     code = run_main(main, argv)

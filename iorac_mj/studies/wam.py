@@ -479,7 +479,3 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
     fig.tight_layout()
     files.append(save_figure_atomic(fig, out.file("error_table.png")))
     return files
-
-
-if __name__ == "__main__":
-    sys.exit(run_main(main))
