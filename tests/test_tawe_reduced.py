@@ -336,3 +336,55 @@ def test_reduce_dynamics_formulas():
     np.testing.assert_allclose(r.C, Jc.T @ C @ Jc + Jc.T @ M @ Jcd)
     np.testing.assert_allclose(r.h, Jc.T @ Q)
     np.testing.assert_allclose(r.inputs["b"], Jc.T @ B)
+
+
+def test_iorac_model_protocol_and_terms(model, states):
+    """The controller model: state rebuilt from the study's 9 measured coordinates,
+    compensation linear in all 19 parameters with the regressor [Y₁; Y₂], and at θ = θ*
+    (the hand as the uncertain body is not representable exactly: check the damping
+    part) the damping compensator reproduces the true damping's reduced force."""
+    from iorac_mj.sim import Measurement
+
+    ctrl = tawe.TaweIORACModel()
+    assert len(ctrl.parameter_names) == 19
+    data = mujoco.MjData(model)
+    s = SAMPLES[9]
+    qpos, qvel = states[9]
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(model, data)
+    q, qd = tawe.study_state(model, data)
+    qp, qdp = ctrl.observe(Measurement(0.0, q, qd))
+    np.testing.assert_allclose(ctrl.qpos, qpos, atol=1e-10)
+    np.testing.assert_allclose(ctrl.qvel, qvel, atol=1e-9)
+    np.testing.assert_allclose(qp, s["q"][:2]) and np.testing.assert_allclose(qdp, s["qd"][:2])
+    np.testing.assert_allclose(ctrl.input_matrix(), s["Ju2T"], rtol=0, atol=1e-9)
+    # linear in θ with the regressor (exact where C̄ζ does not depend on the factorisation,
+    # ζ = q̇_p, and with the inertia rotated by its own frame; the original rotates it
+    # with ArmIMU2Frame, spec §14 item 5)
+    own = tawe.TaweIORACModel(model=model, regressor_rotation="hand_adjust")
+    rng = np.random.default_rng(4)
+    zeta_dot = rng.normal(size=2)
+    theta = np.r_[0.3, rng.uniform(-1e-3, 1e-3, 6), 0.05, 0.1, 0.07, rng.uniform(0, 0.2, 9)]
+    own.set_parameters(np.zeros(19))
+    own.observe(Measurement(0.0, q, qd))
+    c0 = own.compensation(qdp, zeta_dot)
+    own.set_parameters(theta)
+    own.observe(Measurement(0.0, q, qd))
+    Phi = own.regressor(qdp, zeta_dot)
+    assert Phi.shape == (19, 2)
+    np.testing.assert_allclose(own.compensation(qdp, zeta_dot) - c0, Phi.T @ theta, atol=1e-12)
+    # the original's rotation changes only the six inertia rows
+    ctrl.set_parameters(theta)
+    ctrl.observe(Measurement(0.0, q, qd))
+    Phi_orig = ctrl.regressor(qdp, zeta_dot)
+    np.testing.assert_allclose(np.delete(Phi_orig, np.s_[1:7], axis=0), np.delete(Phi, np.s_[1:7], axis=0), atol=1e-14)
+    assert np.abs(Phi_orig[1:7] - Phi[1:7]).max() > 1e-3 * np.abs(Phi[1:7]).max()
+    # damping compensator at the true damping = -(true reduced damping force)
+    b_true = np.r_[[0.1] * 3, [0.05] * 6]
+    ctrl.set_parameters(np.r_[np.zeros(10), b_true])
+    ctrl.observe(Measurement(0.0, q, qd))
+    damped = tawe.reduced_model(model=model)
+    undamped = tawe.reduced_model(replace(tawe.TRUE_PARAMETERS, b_hand=0.0, b_exo=0.0), model=model)
+    h_damp = damped.update(qpos, qvel).h - undamped.update(qpos, qvel).h
+    np.testing.assert_allclose(ctrl.Jc_study.T @ (b_true * qd), -h_damp, atol=1e-12)
+    np.testing.assert_allclose(ctrl.disturbance_jacobian(), 0.5 * np.array(s["Ju2T"]).T, atol=1e-9)

@@ -915,3 +915,110 @@ class TawePlant:
     def step(self) -> None:
         self.refresh_damping()
         mujoco.mj_step(self.model, self.data)
+
+
+# ---------------------------------------------------------------------------------------
+# IO-RAC controller model (iorac_mj.control.iorac.IORACModel protocol)
+# ---------------------------------------------------------------------------------------
+#: names of the 9 damping-compensator parameters (spec §9 p̂₂), one per study coordinate
+DAMPING_PARAMETER_NAMES = tuple(f"b_{name.removeprefix('q_')}" for name in COORDINATE_NAMES)
+
+
+class TaweIORACModel:
+    """The controller's reduced TAWE model for IO-RAC (spec §9; what it knows: §10).
+
+    Control coordinates are the preserved (q_RUD, q_FE); input matrix B (TAWE torques).
+    Parameters θ = [p̂₁ (10): m, Ixx, Ixy, Ixz, Iyy, Iyz, Izz of the uncertain body at the
+    ArmIMU2AdjustFrame origin and μ1..μ3 (μ4 = m − Σμ); p̂₂ (9): damping compensator].
+
+    ``compensation(ζ, ζ̇) = M̄ ζ̇ + C̄ ζ − h̄ − B_μ μ̂ + J_cᵀ (p̂₂ ∘ q̇)`` with q̇ the measured
+    9 study rates (spec §9, §14 item 9), and the regressor ``[Y₁; Y₂]`` with
+    ``Y₂ = diag(q̇) J_c`` (J_c in study coordinates). C̄ uses the original factorisation,
+    Y₁ the consistent one, as in the study.
+
+    :meth:`observe` rebuilds the model's joint state from the measurement: the wrist
+    hinges from (q_RUD, q_FE) by the exact two-joint split (their rates from
+    (q̇_RUD, q̇_FE)), the exo joints and rates as measured.
+
+    Args:
+        params: the controller's parameter set (default :data:`CONTROLLER_NO_WKI`).
+        model: kinematic model to use (default: :func:`load` of the true kinematics).
+        regressor_rotation: ``"hand"`` (ArmIMU2Frame, as the original code, spec §14
+            item 5) or ``"hand_adjust"`` (the uncertain body's own frame).
+    """
+
+    def __init__(
+        self,
+        params: TaweParameters = CONTROLLER_NO_WKI,
+        model: mujoco.MjModel | None = None,
+        *,
+        regressor_rotation: str = "hand",
+    ):
+        self.params = params
+        self.model = model if model is not None else load(TRUE_PARAMETERS)
+        self.reduced = reduced_model(params, self.model, regressor_rotation=regressor_rotation)
+        self.parameter_names = UNCERTAIN_PARAMETER_NAMES + DAMPING_PARAMETER_NAMES
+        self._pc = WristPreservedCoordinates(self.model)
+        m = self.model
+        self._exo_q = np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS])
+        self._exo_v = np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS])
+        self._split = (0.0, 0.0)
+        self.b_hat = np.zeros(9)
+        self.qd = np.zeros(9)
+        self.Jc_study = np.zeros((9, 2))
+        self.qpos = np.zeros(m.nq)
+        self.qvel = np.zeros(m.nv)
+
+    def set_parameters(self, theta: np.ndarray) -> None:
+        theta = np.asarray(theta, float)
+        if theta.shape != (19,):
+            raise ConfigError(f"TaweIORACModel: expected 19 parameters {self.parameter_names}, got {theta.size}")
+        self.reduced.set_parameters(theta[:10])
+        self.b_hat = theta[10:].copy()
+
+    def state_from_measurement(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Model (qpos, qvel) from the study's q (9), q̇ (9)."""
+        a, c = split_wrist_rotation(float(q[0]), float(q[1]))
+        qpos = np.zeros(self.model.nq)
+        qvel = np.zeros(self.model.nv)
+        qpos[self._pc.qpos] = (a, c, a, c)
+        qpos[self._exo_q] = q[3:9]
+        G = wrist_angles(qpos[self._pc.qpos]).G
+        # hinge rates on the split manifold (ȧ, ċ, ȧ, ċ) giving (q̇_RUD, q̇_FE)
+        Gp = np.column_stack([G[:2, 0] + G[:2, 2], G[:2, 1] + G[:2, 3]])
+        ad, cd = np.linalg.solve(Gp, qd[:2])
+        qvel[self._pc.dofs] = (ad, cd, ad, cd)
+        qvel[self._exo_v] = qd[3:9]
+        return qpos, qvel
+
+    def observe(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(measurement.q, float)
+        qd = np.asarray(measurement.qd, float)
+        if q.shape != (9,) or qd.shape != (9,):
+            raise ValueError(f"TaweIORACModel.observe: expected the study's 9 coordinates, got {q.shape}, {qd.shape}")
+        self.qpos, self.qvel = self.state_from_measurement(q, qd)
+        terms = self.reduced.update(self.qpos, self.qvel)
+        S, _, _ = study_jacobian(self.model, self.reduced.data)
+        self.Jc_study = S @ terms.Jc
+        self.qd = qd.copy()
+        return q[:2].copy(), qd[:2].copy()
+
+    @property
+    def terms(self):
+        return self.reduced._require()
+
+    def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        return self.reduced.compensation(zeta, zeta_dot) + self.Jc_study.T @ (self.b_hat * self.qd)
+
+    def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        return np.vstack([self.reduced.regressor(zeta, zeta_dot), self.qd[:, None] * self.Jc_study])
+
+    def input_matrix(self) -> np.ndarray:
+        return self.terms.inputs["tawe"]
+
+    def mass_matrix(self) -> np.ndarray:
+        return self.terms.M
+
+    def disturbance_jacobian(self) -> np.ndarray:
+        """The study's assumed disturbance Jacobian ``J_w = 0.5 Bᵀ`` (spec §9)."""
+        return 0.5 * self.input_matrix().T
