@@ -292,6 +292,8 @@ def check_finite_state(plant: Plant, t: float, max_speed: float) -> None:
         )
     if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
         raise SimulationError(t, "qacc", "is not finite (MuJoCo reset the state: the run diverged)")
+    if data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number > 0:
+        raise SimulationError(t, "ctrl", "is not finite or too large (MuJoCo zeroed it: the controller diverged)")
 
 
 def simulate(

@@ -25,6 +25,7 @@ import numpy as np
 from iorac_mj import cli
 from iorac_mj.control.iorac import IORACController, IORACGains
 from iorac_mj.errors import ConfigError
+from iorac_mj.paths import MJCF_DIR
 from iorac_mj.robots import arm4d_params as P
 from iorac_mj.robots import arm4d_terms as T
 from iorac_mj.sim import ArrayRecorder, Reference, sample_count, simulate
@@ -155,7 +156,9 @@ def run_one(
     """Simulate one controller on the true-parameter plant."""
     from iorac_mj.robots import arm4d
 
-    plant = arm4d.Arm4DPlant(arm4d.load(plant=config.plant))
+    # the scene (floor, lights, camera) has no contacts: same dynamics, nicer videos
+    plant = arm4d.Arm4DPlant(arm4d.load(plant=config.plant, scene=True))
+    plant.model_path = MJCF_DIR / ("arm4d_scene.xml" if config.plant == "original" else "arm4d_rigid.xml")
     controller = build_controller(config, controller_name, arm4d.load(plant="original"))
     arrays = ArrayRecorder(extras=("lyapunov",))
     start = time.perf_counter()
@@ -471,11 +474,14 @@ def output_recorders(out: cli.OutputDir, name: str, args, config: Arm4DConfig) -
     """MCAP and video recorders requested by the options."""
     recs = []
     if not args.no_mcap:
-        from iorac_mj.foxglove import McapRecorder
+        from iorac_mj.foxglove import McapRecorder, ReferencePointMarker, SiteMarkers
 
-        recs.append(McapRecorder(out.file(f"{name}.mcap")))
+        links = (3, 4) if config.case == "link34" else (4,)
+        markers = [SiteMarkers([f"tet{k}_{i}" for i in range(1, 5)], connect=True) for k in links]
+        markers.append(ReferencePointMarker("end"))
+        recs.append(McapRecorder(out.file(f"{name}.mcap"), markers=markers))
     if args.video:
         from iorac_mj.render import VideoRecorder
 
-        recs.append(VideoRecorder(out.file(f"{name}.mp4")))
+        recs.append(VideoRecorder(out.file(f"{name}.mp4"), camera="overview", multisampling=0))
     return recs
