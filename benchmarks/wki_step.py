@@ -10,9 +10,10 @@ steps is kept, reported per step.
 
 Items:
 
-* ``EKF step``: :meth:`WristKinematicsEKF.step` (complex-step F, F_v, H, H_w + filterpy
-  predict/update + renormalisation);
-* its parts: the two complex-step Jacobian evaluations, filterpy's predict + update;
+* ``EKF step``: :meth:`WristKinematicsEKF.step` (F, F_v, H, H_w + filterpy
+  predict/update + renormalisation), with the analytic (default) and the complex-step
+  Jacobians;
+* its parts: the two model/Jacobian evaluations of each method, filterpy's predict + update;
 * ``bare numpy EKF algebra``: the same covariance/gain/state algebra written directly in
   numpy with the Jacobians given (the floor any filter of this size pays in Python);
 * the controller-side pieces: EKF state → controller state (:func:`controller_wrist_state`),
@@ -90,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     q_meas, d_meas = synthetic_inputs(n, np.random.default_rng(0))
 
     # a filter state in mid-run, for the per-part timings
-    warm = WristKinematicsEKF()
+    warm = WristKinematicsEKF(jacobians="complex-step")
     for k in range(min(n, 500)):
         warm.step(q_meas[k], d_meas[k])
     snap = warm.snapshot()
@@ -99,19 +100,25 @@ def main(argv: list[str] | None = None) -> int:
     y, H, H_w = warm.observation_jacobians(x_prior, u)
     Q_in, R_in, Q_b, R_b = warm._input_Q, warm._input_R, warm._Q_b, warm._R_b
 
-    def run_ekf():
-        ekf = WristKinematicsEKF()
-        ekf.restore(snap)
-        for k in range(n):
-            ekf.step(q_meas[k], d_meas[k])
+    def run_ekf(method):
+        def run():
+            ekf = WristKinematicsEKF(jacobians=method)
+            ekf.restore(snap)
+            for k in range(n):
+                ekf.step(q_meas[k], d_meas[k])
 
-    def run_prediction_jacobians():
-        for k in range(n):
-            warm.prediction_jacobians(snap.x, u)
+        return run
 
-    def run_observation_jacobians():
-        for k in range(n):
-            warm.observation_jacobians(x_prior, u)
+    def run_jacobians(method, which):
+        ekf = WristKinematicsEKF(jacobians=method)
+        func = getattr(ekf, which)
+        point = snap.x if which == "prediction_jacobians" else x_prior
+
+        def run():
+            for k in range(n):
+                func(point, u)
+
+        return run
 
     def run_filterpy_algebra():
         ekf = WristKinematicsEKF()
@@ -153,9 +160,12 @@ def main(argv: list[str] | None = None) -> int:
             p = bmflc_update(p, phi, gyro[:2], dt=0.004)
 
     items = {
-        "EKF step (WristKinematicsEKF.step)": run_ekf,
-        "  prediction Jacobians (complex step, 24 dirs)": run_prediction_jacobians,
-        "  observation Jacobians (complex step, 24 dirs)": run_observation_jacobians,
+        "EKF step, analytic Jacobians (default)": run_ekf("analytic"),
+        "  prediction x⁻, F, F_v (analytic)": run_jacobians("analytic", "prediction_jacobians"),
+        "  observation y, H, H_w (analytic)": run_jacobians("analytic", "observation_jacobians"),
+        "EKF step, complex-step Jacobians": run_ekf("complex-step"),
+        "  prediction x⁻, F, F_v (complex step, 24 dirs)": run_jacobians("complex-step", "prediction_jacobians"),
+        "  observation y, H, H_w (complex step, 24 dirs)": run_jacobians("complex-step", "observation_jacobians"),
         "  filterpy predict + update": run_filterpy_algebra,
         "bare numpy EKF algebra (Jacobians given)": run_bare_numpy,
         "EKF state -> controller state": run_controller_state,
@@ -164,9 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     times = {name: best_per_step(func, n, args.repeats) for name, func in items.items()}
     bare = times["bare numpy EKF algebra (Jacobians given)"]
     print(f"WKI EKF, {n} steps at 250 Hz, best of {args.repeats} (µs per step; real-time budget 4000 µs)")
-    print(f"{'item':52s} {'µs/step':>9s} {'x bare':>7s} {'x real time':>12s}")
+    print(f"{'item':56s} {'µs/step':>9s} {'x bare':>7s} {'x real time':>12s}")
     for name, us in times.items():
-        print(f"{name:52s} {us:9.1f} {us / bare:7.2f} {4000.0 / us:12.1f}")
+        print(f"{name:56s} {us:9.1f} {us / bare:7.2f} {4000.0 / us:12.1f}")
     return 0
 
 

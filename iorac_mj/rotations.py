@@ -21,6 +21,8 @@ check these numpy versions against them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -35,6 +37,12 @@ __all__ = [
     "quat_to_ypr",
     "euler_rate_matrix",
     "complex_step_jacobian",
+    "quat_left_matrix",
+    "quat_right_matrix",
+    "quat_normalize_jacobian",
+    "quat_to_ypr_jacobian",
+    "ypr_to_quat_jacobian",
+    "rotate_jacobian",
 ]
 
 
@@ -232,6 +240,82 @@ def quat_to_ypr(q: np.ndarray) -> np.ndarray:
     out[..., ::2] = atan2_cs(f[..., 0::3], f[..., 1::3])
     out[..., 1] = arcsin_cs(f[..., 2])
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# first derivatives (single real arrays), from the same multilinear forms
+# ---------------------------------------------------------------------------------------
+_HAM3 = _HAMILTON.reshape(4, 4, 4)  # [i (left factor), j (right factor), k (product)]
+_HAM_LEFT = _HAM3.reshape(4, 16)  # p @ -> [j, k]
+_HAM_RIGHT = _HAM3.transpose(1, 0, 2).reshape(4, 16)  # q @ -> [i, k]
+
+
+def _symmetric_gradient_tensor(forms: np.ndarray) -> np.ndarray:
+    """For quadratic forms ``f_m(q) = Σ q_i q_j T[ij, m]`` (T: [16, M]) the tensor G with
+    ``∇f_m = (G @ q).reshape(M, 4)``, i.e. ``2 · sym(T_m) q`` stacked."""
+    t = forms.reshape(4, 4, -1)
+    sym = 0.5 * (t + t.transpose(1, 0, 2))  # [i, j, m]
+    return 2.0 * sym.transpose(2, 0, 1).reshape(-1, 4)  # [(m, i), j]
+
+
+_YPR_GRAD = _symmetric_gradient_tensor(_YPR_FORMS)  # [20, 4]
+# ∂(R(q) v)_a / ∂q_i = Σ_(b, j) G[(a, i), (b, j)] v_b q_j
+_ROT_GRAD = (
+    _symmetric_gradient_tensor(_ROTATION)  # [(ab, i), j] with ab = 3a + b
+    .reshape(3, 3, 4, 4)  # [a, b, i, j]
+    .transpose(0, 2, 1, 3)  # [a, i, b, j]
+    .reshape(12, 12)
+)
+
+
+def quat_left_matrix(p: np.ndarray) -> np.ndarray:
+    """``L(p)`` (4×4) with ``p ⊗ q = L(p) q``."""
+    return (np.asarray(p) @ _HAM_LEFT).reshape(4, 4).T
+
+
+def quat_right_matrix(q: np.ndarray) -> np.ndarray:
+    """``R(q)`` (4×4) with ``p ⊗ q = R(q) p``."""
+    return (np.asarray(q) @ _HAM_RIGHT).reshape(4, 4).T
+
+
+def quat_normalize_jacobian(q: np.ndarray) -> np.ndarray:
+    """``∂(q/|q|)/∂q = (I − n nᵀ)/|q|`` (4×4)."""
+    q = np.asarray(q, dtype=float)
+    norm = float(np.sqrt(q @ q))
+    n = q / norm
+    return (np.eye(4) - np.outer(n, n)) / norm
+
+
+def quat_to_ypr_jacobian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """YPR triple of a unit quaternion (as :func:`quat_to_ypr`) and its derivative (3×4)
+    with respect to the four components (of the same formula, off the unit sphere too)."""
+    q = np.asarray(q, dtype=float)
+    grad = (_YPR_GRAD @ q).reshape(5, 4)  # ∇ of the five forms
+    f = 0.5 * (grad @ q)  # forms are quadratic: f = ½ qᵀ ∇f
+    ypr = np.array([math.atan2(f[0], f[1]), math.asin(min(1.0, max(-1.0, f[2]))), math.atan2(f[3], f[4])])
+    jac = np.empty((3, 4))
+    jac[0] = (f[1] * grad[0] - f[0] * grad[1]) / (f[0] * f[0] + f[1] * f[1])
+    jac[1] = grad[2] / math.sqrt(1.0 - f[2] * f[2])
+    jac[2] = (f[4] * grad[3] - f[3] * grad[4]) / (f[3] * f[3] + f[4] * f[4])
+    return ypr, jac
+
+
+def ypr_to_quat_jacobian(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Quaternion of a YPR triple (as :func:`ypr_to_quat`) and its derivative (4×3)."""
+    half = 0.5 * np.asarray(v, dtype=float)
+    c, s = np.cos(half), np.sin(half)
+    # rows 0–2: (cos, sin) of each half angle; rows 3–5: their derivatives
+    pairs = np.empty((6, 2))
+    pairs[:3, 0], pairs[:3, 1] = c, s
+    pairs[3:, 0], pairs[3:, 1] = -0.5 * s, 0.5 * c
+    # product rows 0–2: one factor differentiated (the column ∂q/∂v_k); row 3: the value
+    rows = _outer(_outer(pairs[[3, 0, 0, 0]], pairs[[1, 4, 1, 1]]), pairs[[2, 2, 5, 2]]) @ _YPR_QUAT
+    return rows[3], rows[:3].T
+
+
+def rotate_jacobian(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``∂(R(q) v)/∂q`` (3×4) of :func:`quat_to_mat`'s homogeneous form."""
+    return (_ROT_GRAD @ np.outer(np.asarray(v, float), np.asarray(q, float)).ravel()).reshape(3, 4)
 
 
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:

@@ -211,13 +211,14 @@ def test_estimates_converge_with_noise(seed):
 # ---------------------------------------------------------------------------------------
 # (3) Jacobians against central differences
 # ---------------------------------------------------------------------------------------
-def test_jacobians_match_central_differences():
+@pytest.mark.parametrize("jacobians", ["analytic", "complex-step"])
+def test_jacobians_match_central_differences(jacobians):
     rng = np.random.default_rng(5)
     x = true_state(np.array([0.3, -0.05, 0.2]), 0.45)
-    x[QUAT0] = ypr_to_quat(np.array([-0.1, 0.2, 0.05]))
+    x[QUAT0] = 1.01 * ypr_to_quat(np.array([-0.1, 0.2, 0.05]))  # off the unit sphere too
     x[14:17] = rng.normal(0, 0.1, 3)
-    u = np.concatenate((ypr_to_quat(np.array([0.2, 0.1, 0.3])), [0.01, 0.13, -0.02]))
-    ekf = WristKinematicsEKF()
+    u = np.concatenate((0.98 * ypr_to_quat(np.array([0.2, 0.1, 0.3])), [0.01, 0.13, -0.02]))
+    ekf = WristKinematicsEKF(jacobians=jacobians)
     h = 1e-6
 
     def central(func, xu):
@@ -232,17 +233,40 @@ def test_jacobians_match_central_differences():
     np.testing.assert_allclose(F, fd[:, :17], atol=2e-8)
     np.testing.assert_allclose(F_v, fd[:, 17:], atol=2e-8)
     # structure the spec states: parameters pass through; d_meas does not enter
-    np.testing.assert_array_equal(F[4:11, 4:11], np.eye(7))
-    np.testing.assert_array_equal(F_v[:, 4:], 0.0)
+    np.testing.assert_allclose(F[4:11, 4:11], np.eye(7), atol=1e-15)
+    np.testing.assert_allclose(F_v[:, 4:], 0.0, atol=1e-15)
 
     y, H, H_w = ekf.observation_jacobians(x_prior, u)
     xu = np.concatenate((x_prior, u))
+    np.testing.assert_allclose(y, observe(xu[None], np.ones(3))[0], atol=1e-15)
     fd = central(lambda v: observe(v[None], np.ones(3))[0], xu)
     np.testing.assert_allclose(H, fd[:, :17], atol=2e-8)
     np.testing.assert_allclose(H_w, fd[:, 17:], atol=2e-8)
     expected_hw = np.zeros((8, 7))
     expected_hw[1:4, 4:7] = -np.eye(3)
-    np.testing.assert_array_equal(H_w, expected_hw)
+    np.testing.assert_allclose(H_w, expected_hw, atol=1e-15)
+
+
+def test_analytic_and_complex_step_jacobians_agree_and_filters_match():
+    rng = np.random.default_rng(12)
+    analytic, reference = WristKinematicsEKF(), WristKinematicsEKF(jacobians="complex-step")
+    for _ in range(20):
+        x = true_state(rng.uniform(-0.6, 0.6, 3), rng.uniform(0, 1))
+        x[QUAT0] = ypr_to_quat(rng.uniform(-0.6, 0.6, 3)) * rng.uniform(0.9, 1.1)
+        x[14:17] = rng.normal(size=3)
+        u = np.concatenate((ypr_to_quat(rng.uniform(-0.6, 0.6, 3)), rng.normal(0, 0.1, 3)))
+        for name in ("prediction_jacobians", "observation_jacobians"):
+            for a, b in zip(getattr(analytic, name)(x, u), getattr(reference, name)(x, u)):
+                np.testing.assert_allclose(a, b, atol=1e-13)
+    t = np.arange(0.0, 1.0, DT)
+    rud, fe = reference_angles(t, np.random.default_rng(2))
+    q_meas, d_meas, _ = synthetic_measurements(rud, fe, "two_joint")
+    for k in range(len(t)):
+        analytic.step(q_meas[k], d_meas[k])
+        reference.step(q_meas[k], d_meas[k])
+    np.testing.assert_allclose(analytic.x, reference.x, atol=1e-10)
+    with pytest.raises(ConfigError, match="jacobians"):
+        WristKinematicsEKF(jacobians="finite-difference")
 
 
 # ---------------------------------------------------------------------------------------

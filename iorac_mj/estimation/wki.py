@@ -35,9 +35,13 @@ Implementation notes:
   filterpy updates the covariance in Joseph form, algebraically equal to the spec's
   ``P⁻ − K S Kᵀ`` for the optimal gain and better conditioned.
 * ``F, F_v`` (at the previous posterior and the current input) and ``H, H_w`` (at the
-  prior) are computed by complex-step differentiation of the same batched numpy model
-  functions that give the values (:func:`predict_state`, :func:`observe`): exact to
-  rounding, no hand-derived expressions to keep in sync.
+  prior) come by default from the chain rule through the derivatives of the rotation
+  helpers (:mod:`iorac_mj.rotations`, built from the same multilinear forms as the
+  values); ``jacobians="complex-step"`` differentiates the batched model functions
+  :func:`predict_state` and :func:`observe` instead (exact to rounding). The tests check
+  both against each other (1e-13) and against central differences. The analytic path
+  makes a step ≈ 15 % faster (≈ 145 vs 165 µs here; numpy call overhead and filterpy's
+  algebra dominate either way, see benchmarks/wki_step.py).
 * Inside the model, quat0 and Q_meas are used through their normalised rotations, so the
   Jacobians have no component along the quaternion's radial direction; only ``y5``
   constrains the norm. (quat0 is renormalised after every update, so the values equal the
@@ -70,6 +74,12 @@ from filterpy.kalman import ExtendedKalmanFilter
 from iorac_mj.errors import ConfigError, SimulationError
 from iorac_mj.rotations import (
     complex_step_jacobian,
+    quat_left_matrix,
+    quat_normalize_jacobian,
+    quat_right_matrix,
+    quat_to_ypr_jacobian,
+    rotate_jacobian,
+    ypr_to_quat_jacobian,
     euler_rate_matrix,
     quat_conj,
     quat_mul,
@@ -91,6 +101,9 @@ __all__ = [
     "KAPPA",
     "KAPPA_INT",
     "CW_SOURCES",
+    "JACOBIAN_METHODS",
+    "predict_with_jacobians",
+    "observe_with_jacobians",
     "WkiSettings",
     "WkiSnapshot",
     "WristKinematicsEKF",
@@ -130,6 +143,9 @@ STATE_NAMES: tuple[str, ...] = (
     "kappa_FE", "kappa_SP", "kappa_RUD",
     "kappa_int_FE", "kappa_int_SP", "kappa_int_RUD",
 )  # fmt: skip
+
+#: how F, F_v, H, H_w are computed (see WristKinematicsEKF)
+JACOBIAN_METHODS = ("analytic", "complex-step")
 
 #: where the wrist-model coefficient of the controller's constraint row comes from:
 #: "estimate" = the EKF state x[4]; "original" = the EKF step size pp(5) = Δt, which is
@@ -257,6 +273,79 @@ def _wrist_constraint_from_quat(quat_kappa, kappa, c_w):
     return -quat_kappa[..., 2] + c_w * np.sin(0.5 * kappa[..., 0]) * np.sin(0.5 * kappa[..., 2])
 
 
+_CONJ = np.diag([1.0, -1.0, -1.0, -1.0])
+
+
+def predict_with_jacobians(x: np.ndarray, u: np.ndarray, dt: float):
+    """``(x⁻, F, F_v)`` of :func:`predict_state` by the chain rule (fast path).
+
+    ``κ⁻ = YPR(q_rel)``, ``q_rel = conj(n(quat0)) ⊗ n(Q_meas)``: ``∂κ⁻/∂quat0 =
+    J_YPR R(n_m) C N_0`` and ``∂κ⁻/∂Q_meas = J_YPR L(C n_0) N_m`` (L, R: quaternion
+    product matrices, C: conjugation, N: normalisation Jacobians); κ_int⁻ adds Δt times
+    the same rows; everything else passes through.
+    """
+    quat0, q_meas = x[QUAT0], u[_QMEAS]
+    n0 = quat0 / math.sqrt(float(quat0 @ quat0))
+    nm = q_meas / math.sqrt(float(q_meas @ q_meas))
+    conj0 = _CONJ @ n0
+    q_rel = quat_left_matrix(conj0) @ nm
+    kappa, j_ypr = quat_to_ypr_jacobian(q_rel)
+    d_quat0 = j_ypr @ quat_right_matrix(nm) @ _CONJ @ quat_normalize_jacobian(quat0)
+    d_qmeas = j_ypr @ quat_left_matrix(conj0) @ quat_normalize_jacobian(q_meas)
+    x_prior = x.copy()
+    x_prior[KAPPA] = kappa
+    x_prior[KAPPA_INT] = x[KAPPA_INT] + dt * kappa
+    F = np.eye(STATE_SIZE)
+    F[KAPPA, KAPPA] = 0.0
+    F[KAPPA, QUAT0] = d_quat0
+    F[KAPPA_INT, QUAT0] = dt * d_quat0
+    F_v = np.zeros((STATE_SIZE, INPUT_SIZE))
+    F_v[KAPPA, _QMEAS] = d_qmeas
+    F_v[KAPPA_INT, _QMEAS] = dt * d_qmeas
+    return x_prior, F, F_v
+
+
+_H_W = np.zeros((OBSERVATION_SIZE, INPUT_SIZE))
+_H_W[1:4, _DMEAS] = -np.eye(3)
+
+
+def observe_with_jacobians(x: np.ndarray, u: np.ndarray, integral_weights: np.ndarray):
+    """``(y, H, H_w)`` of :func:`observe` by the chain rule (fast path).
+
+    With ``q_κ = quat(κ)`` and ``q_t = n(quat0) ⊗ q_κ``: row 1 from the half-angle form of
+    :func:`wrist_constraint`; rows 2–4 ``∂(R(q_t) dd1)/∂q_t`` times ``R(q_κ) N_0`` (quat0)
+    or ``L(n_0) ∂q_κ/∂κ`` (κ), ``I`` (dd0), ``R(q_t)`` (dd1); row 5 ``2 quat0ᵀ``; rows 6–8
+    the weights on κ_int. Only ``d_meas`` enters, with ``−I`` (constant ``H_w``).
+    """
+    quat0, kappa, dd1 = x[QUAT0], x[KAPPA], x[DD1]
+    norm0 = math.sqrt(float(quat0 @ quat0))
+    n0 = quat0 / norm0
+    q_kappa, dq_kappa = ypr_to_quat_jacobian(kappa)
+    q_total = quat_left_matrix(n0) @ q_kappa
+    rotation = quat_to_mat(q_total)
+    d_rot = rotate_jacobian(q_total, dd1)
+    s1, c1 = math.sin(0.5 * kappa[0]), math.cos(0.5 * kappa[0])
+    s3, c3 = math.sin(0.5 * kappa[2]), math.cos(0.5 * kappa[2])
+    c_w = float(x[CW])
+    y = np.empty(OBSERVATION_SIZE)
+    y[0] = -q_kappa[2] + c_w * s1 * s3
+    y[1:4] = x[DD0] + rotation @ dd1 - u[_DMEAS]
+    y[4] = norm0 * norm0 - 1.0
+    y[5:8] = integral_weights * x[KAPPA_INT]
+    H = np.zeros((OBSERVATION_SIZE, STATE_SIZE))
+    H[0, KAPPA] = -dq_kappa[2]
+    H[0, 11] += c_w * 0.5 * c1 * s3
+    H[0, 13] += c_w * 0.5 * s1 * c3
+    H[0, CW] = s1 * s3
+    H[1:4, QUAT0] = d_rot @ quat_right_matrix(q_kappa) @ quat_normalize_jacobian(quat0)
+    H[1:4, DD0] = np.eye(3)
+    H[1:4, DD1] = rotation
+    H[1:4, KAPPA] = d_rot @ quat_left_matrix(n0) @ dq_kappa
+    H[4, QUAT0] = 2.0 * quat0
+    H[5:8, KAPPA_INT] = np.diag(integral_weights)
+    return y, H, _H_W.copy()
+
+
 def wrist_constraint(kappa: np.ndarray, c_w) -> np.ndarray:
     """WKI wrist model ``r_w = −Q_y(quat(κ)) + c_w sin(κ1/2) sin(κ3/2)`` (0 on the model).
 
@@ -313,10 +402,22 @@ class WristKinematicsEKF(ExtendedKalmanFilter):
     Args:
         settings: step size and covariances (default: the spec's).
         x0: initial state (default :func:`initial_state`).
+        jacobians: "analytic" (default: chain rule through the rotation helpers'
+            derivatives, :func:`predict_with_jacobians`, :func:`observe_with_jacobians`) or
+            "complex-step" (complex-step differentiation of :func:`predict_state` and
+            :func:`observe`, the reference the analytic path is tested against).
     """
 
-    def __init__(self, settings: WkiSettings | None = None, x0: np.ndarray | None = None):
+    def __init__(
+        self,
+        settings: WkiSettings | None = None,
+        x0: np.ndarray | None = None,
+        jacobians: str = "analytic",
+    ):
         super().__init__(dim_x=STATE_SIZE, dim_z=OBSERVATION_SIZE)
+        if jacobians not in JACOBIAN_METHODS:
+            raise ConfigError(f"WKI: jacobians must be one of {JACOBIAN_METHODS}, got {jacobians!r}")
+        self.jacobians = jacobians
         self.settings = settings if settings is not None else WkiSettings()
         s = self.settings
         self._weights = np.asarray(s.integral_weights, dtype=float)
@@ -357,13 +458,17 @@ class WristKinematicsEKF(ExtendedKalmanFilter):
 
     # -- model derivatives ----------------------------------------------------------
     def prediction_jacobians(self, x: np.ndarray, u: np.ndarray):
-        """``(x⁻, F, F_v)`` at state ``x`` and input ``u`` (complex step)."""
+        """``(x⁻, F, F_v)`` at state ``x`` and input ``u``."""
         dt = self.settings.dt
+        if self.jacobians == "analytic":
+            return predict_with_jacobians(x, u, dt)
         value, jac = complex_step_jacobian(lambda b: predict_state(b, dt), np.concatenate((x, u)))
         return value, jac[:, :STATE_SIZE], jac[:, STATE_SIZE:]
 
     def observation_jacobians(self, x: np.ndarray, u: np.ndarray):
-        """``(y, H, H_w)`` at state ``x`` and input ``u`` (complex step)."""
+        """``(y, H, H_w)`` at state ``x`` and input ``u``."""
+        if self.jacobians == "analytic":
+            return observe_with_jacobians(x, u, self._weights)
         value, jac = complex_step_jacobian(
             lambda b: observe(b, self._weights), np.concatenate((x, u))
         )
