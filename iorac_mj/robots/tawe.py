@@ -507,6 +507,24 @@ class WristMap:
     rotation: np.ndarray
 
 
+def _rot_z_times(a: float, M: np.ndarray) -> np.ndarray:
+    """R_z(a) @ M without building R_z (this runs several times per plant step)."""
+    c, s_ = math.cos(a), math.sin(a)
+    out = M.copy()
+    out[0] = c * M[0] - s_ * M[1]
+    out[1] = s_ * M[0] + c * M[1]
+    return out
+
+
+def _rot_x_times(a: float, M: np.ndarray) -> np.ndarray:
+    """R_x(a) @ M."""
+    c, s_ = math.cos(a), math.sin(a)
+    out = M.copy()
+    out[1] = c * M[1] - s_ * M[2]
+    out[2] = s_ * M[1] + c * M[2]
+    return out
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # np.cross is ~20x slower on 3-vectors; this runs several times per plant step
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -524,9 +542,9 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     """
     a1, c1, a2, c2 = (float(x) for x in hinges)
     r4 = rot_x(c2)
-    r34 = rot_z(a2) @ r4
-    r234 = rot_x(c1) @ r34
-    R = rot_z(a1) @ r234
+    r34 = _rot_z_times(a2, r4)
+    r234 = _rot_x_times(c1, r34)
+    R = _rot_z_times(a1, r234)
     # w_j = (R_{j+1}..R_4)^T e_j: z-axis rows / x-axis rows of the tails
     W = np.empty((3, 4))
     W[:, 3] = (1.0, 0.0, 0.0)
@@ -567,14 +585,16 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     return WristMap(angles=angles, rates=rates, G=G, G_dot=G_dot, rotation=R)
 
 
-def split_wrist_rotation(rud: float, fe: float, *, tol: float = 1e-14, max_iter: int = 50) -> tuple[float, float]:
+def split_wrist_rotation(
+    rud: float, fe: float, *, tol: float = 1e-14, max_iter: int = 50, start: tuple[float, float] | None = None
+) -> tuple[float, float]:
     """Per-joint angles (a, c) with ``(R_z(a) R_x(c))²`` having Euler angles
-    (q_RUD, q_FE) = (rud, fe) [rad] (Newton from a = rud/2, c = fe/2).
+    (q_RUD, q_FE) = (rud, fe) [rad] (Newton from ``start``, default a = rud/2, c = fe/2).
 
     Raises:
         UserError: no such split exists near the start (the wrist angles are out of range).
     """
-    x = np.array([0.5 * rud, 0.5 * fe])
+    x = np.array([0.5 * rud, 0.5 * fe] if start is None else start, dtype=float)
     target = np.array([rud, fe])
     for _ in range(max_iter):
         wm = wrist_angles([x[0], x[1], x[0], x[1]])
@@ -598,13 +618,23 @@ class WristPreservedCoordinates:
     def __init__(self, model: mujoco.MjModel):
         self.dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in WRIST_JOINTS])
         self.qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in WRIST_JOINTS])
+        self.exo_dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in EXO_JOINTS])
+        self.exo_qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in EXO_JOINTS])
         self.nv = model.nv
+        self._key: tuple | None = None
+        self._map: WristMap | None = None
 
     def wrist(self, data: mujoco.MjData) -> WristMap:
-        return wrist_angles(data.qpos[self.qpos], data.qvel[self.dofs])
+        """Wrist map at ``data`` (cached: the same state is asked for several times per
+        evaluation)."""
+        key = (data.qpos[self.qpos].tobytes(), data.qvel[self.dofs].tobytes())
+        if key != self._key:
+            self._map = wrist_angles(data.qpos[self.qpos], data.qvel[self.dofs])
+            self._key = key
+        return self._map
 
     def values(self, data: mujoco.MjData) -> np.ndarray:
-        return wrist_angles(data.qpos[self.qpos]).angles[:2]
+        return self.wrist(data).angles[:2]
 
     def jacobian(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         wm = self.wrist(data)
@@ -615,17 +645,19 @@ class WristPreservedCoordinates:
         return G, G_dot
 
 
-def study_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, WristMap]:
+def study_jacobian(
+    model: mujoco.MjModel, data: mujoco.MjData, pc: "WristPreservedCoordinates | None" = None
+) -> tuple[np.ndarray, np.ndarray, WristMap]:
     """(S, Ṡ, wrist map) with ``q̇_study = S qvel`` (9 × nv): rows 1–3 the wrist Jacobian G
-    on the wrist hinges, rows 4–9 the exo hinges."""
-    pc = WristPreservedCoordinates(model)
+    on the wrist hinges, rows 4–9 the exo hinges. ``pc``: the model's index helper
+    (built when not given)."""
+    pc = pc or WristPreservedCoordinates(model)
     wm = pc.wrist(data)
     S = np.zeros((9, model.nv))
     S_dot = np.zeros((9, model.nv))
     S[:3, pc.dofs] = wm.G
     S_dot[:3, pc.dofs] = wm.G_dot
-    for k, j in enumerate(EXO_JOINTS):
-        S[3 + k, model.jnt_dofadr[model.joint(j).id]] = 1.0
+    S[np.arange(3, 9), pc.exo_dofs] = 1.0
     return S, S_dot, wm
 
 
@@ -690,11 +722,14 @@ def set_wrist_state(
 UNCERTAIN_PARAMETER_NAMES = ("m_unc", "Ixx_unc", "Ixy_unc", "Ixz_unc", "Iyy_unc", "Iyz_unc", "Izz_unc", "mu1", "mu2", "mu3")
 
 
-def wrist_damping_force(model: mujoco.MjModel, data: mujoco.MjData, b_hand: float, b_exo: float) -> np.ndarray:
+def wrist_damping_force(
+    model: mujoco.MjModel, data: mujoco.MjData, b_hand: float, b_exo: float,
+    pc: "WristPreservedCoordinates | None" = None,
+) -> np.ndarray:
     """Damping generalized force (nv,) in model coordinates [N m]: ``−b_hand Gᵀ G θ̇`` on
     the wrist hinges (the study's ``−b1 q̇_i`` on q_RUD, q_FE, q_SP) and ``−b_exo q̇`` on
     the exo hinges."""
-    S, _, _ = study_jacobian(model, data)
+    S, _, _ = study_jacobian(model, data, pc)
     b = np.array([b_hand] * 3 + [b_exo] * 6)
     return S.T @ (-b * (S @ data.qvel))
 
@@ -775,11 +810,12 @@ def reduced_model(
     from iorac_mj.dynamics.reduced import ReducedChainModel
 
     chain = closed_chain(model)
+    pc = chain.preserved
     b_hand, b_exo, g = params.b_hand, params.b_exo, params.g
     reduced = ReducedChainModel(
         chain,
         full,
-        extra_force=lambda data: wrist_damping_force(model, data, b_hand, b_exo),
+        extra_force=lambda data: wrist_damping_force(model, data, b_hand, b_exo, pc),
         input_matrices=lambda data: input_matrices(model, data, g),
         factorization=factorization,
     )
@@ -830,7 +866,7 @@ class TawePlant:
         self.model = model if model is not None else load(params)
         self.data = mujoco.MjData(self.model)
         self.chain = closed_chain(self.model)
-        self._pc = WristPreservedCoordinates(self.model)
+        self._pc = self.chain.preserved
         m = self.model
         self._wrist_q = self._pc.qpos
         self._wrist_v = self._pc.dofs
@@ -850,7 +886,7 @@ class TawePlant:
     # ------------------------------------------------------------------ state helpers
     def refresh_damping(self) -> WristMap:
         """Set the rate tendons' coefficients to G at the current pose; returns the map."""
-        wm = wrist_angles(self.data.qpos[self._wrist_q])
+        wm = self._pc.wrist(self.data)
         prm = self.model.wrap_prm
         for row, adr in zip(wm.G, self._wrap):
             prm[adr : adr + 4] = row
@@ -869,7 +905,7 @@ class TawePlant:
 
     def study_acceleration(self) -> np.ndarray:
         """q̈ in the study's 9 coordinates from ``data.qacc`` (after :meth:`forward`)."""
-        S, S_dot, _ = study_jacobian(self.model, self.data)
+        S, S_dot, _ = study_jacobian(self.model, self.data, self._pc)
         return S @ self.data.qacc + S_dot @ self.data.qvel
 
     def closure_error(self) -> dict[str, float]:
@@ -900,9 +936,9 @@ class TawePlant:
 
     def measure(self, t: float) -> Measurement:
         d = self.data
-        wm = wrist_angles(d.qpos[self._wrist_q], d.qvel[self._wrist_v])
+        wm = self._pc.wrist(d)
         q = np.concatenate([wm.angles, d.qpos[self._exo_q]])
-        qd = np.concatenate([wm.G @ d.qvel[self._wrist_v], d.qvel[self._exo_v]])
+        qd = np.concatenate([wm.rates, d.qvel[self._exo_v]])
         return Measurement(t=t, q=q, qd=qd, sensors=d.sensordata.copy())
 
     def apply(self, u: np.ndarray) -> None:
@@ -963,6 +999,8 @@ class TaweIORACModel:
         self._exo_q = np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS])
         self._exo_v = np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS])
         self._split = (0.0, 0.0)
+        self._split_rate = (0.0, 0.0)
+        self._dt = 2 * TIMESTEP  # control period of the study [s], only for the warm start
         self.b_hat = np.zeros(9)
         self.qd = np.zeros(9)
         self.Jc_study = np.zeros((9, 2))
@@ -978,7 +1016,12 @@ class TaweIORACModel:
 
     def state_from_measurement(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Model (qpos, qvel) from the study's q (9), q̇ (9)."""
-        a, c = split_wrist_rotation(float(q[0]), float(q[1]))
+        # warm start: the previous split moved on by the previous hinge rates over the
+        # control period (Newton then needs ~2 steps)
+        a0, c0 = self._split
+        a, c = split_wrist_rotation(float(q[0]), float(q[1]), tol=1e-13,
+                                    start=(a0 + self._dt * self._split_rate[0], c0 + self._dt * self._split_rate[1]))
+        self._split = (a, c)
         qpos = np.zeros(self.model.nq)
         qvel = np.zeros(self.model.nv)
         qpos[self._pc.qpos] = (a, c, a, c)
@@ -987,6 +1030,7 @@ class TaweIORACModel:
         # hinge rates on the split manifold (ȧ, ċ, ȧ, ċ) giving (q̇_RUD, q̇_FE)
         Gp = np.column_stack([G[:2, 0] + G[:2, 2], G[:2, 1] + G[:2, 3]])
         ad, cd = np.linalg.solve(Gp, qd[:2])
+        self._split_rate = (float(ad), float(cd))
         qvel[self._pc.dofs] = (ad, cd, ad, cd)
         qvel[self._exo_v] = qd[3:9]
         return qpos, qvel
@@ -998,7 +1042,7 @@ class TaweIORACModel:
             raise ValueError(f"TaweIORACModel.observe: expected the study's 9 coordinates, got {q.shape}, {qd.shape}")
         self.qpos, self.qvel = self.state_from_measurement(q, qd)
         terms = self.reduced.update(self.qpos, self.qvel)
-        S, _, _ = study_jacobian(self.model, self.reduced.data)
+        S, _, _ = study_jacobian(self.model, self.reduced.data, self.reduced.chain.preserved)
         self.Jc_study = S @ terms.Jc
         self.qd = qd.copy()
         return q[:2].copy(), qd[:2].copy()
