@@ -1,0 +1,336 @@
+"""The TAWE IO-RAC study without wrist kinematic identification (tawe.md §9, §10, §12):
+configuration, reference, gains, one run, metrics and the top rows of the paper's Fig. 6.
+
+Run 1 of spec §12.2: 60 s, x₀ = 0 (the closed pose at q_p = 0), estimates 0, the true plant
+state fed to the controller with the no-WKI parameter set, no tremor, disturbance or noise.
+Reference: one ``numpy.random.default_rng(seed)``; two channels (RUD, FE), amplitude 0.4,
+``linspace(0.2, 0.4, 10)`` Hz, the RUD channel and its derivatives × 0.5.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from iorac_mj import cli
+from iorac_mj.control.iorac import IORACController, IORACGains
+from iorac_mj.errors import ConfigError
+from iorac_mj.paths import MJCF_DIR
+from iorac_mj.robots import tawe
+from iorac_mj.sim import ArrayRecorder, ControlOutput, Measurement, Reference, ReferenceSample, sample_count, simulate
+from iorac_mj.trajectories import harmonic_reference, random_harmonic, read_reference_csv, sample_times
+
+DEFAULT_DURATION = 60.0
+#: reference scale per preserved coordinate (RUD halved, spec §12.1)
+REFERENCE_SCALE = np.array([0.5, 1.0])
+#: diagonal of Γ (the study's update gains; the runner's gamma_inv): Γ1 = diag(1, 0.1×6, 1×3), Γ2 = 10 I₉
+GAMMA = np.r_[1.0, [0.1] * 6, [1.0] * 3, [10.0] * 9]
+REGRESSOR_ROTATIONS = {"original": "hand", "consistent": "hand_adjust"}
+
+
+@dataclass
+class TaweConfig:
+    """Everything that changes a TAWE no-WKI run's numbers (written into every output).
+
+    ``regressor``: ``original`` rotates the uncertain inertia in Y₁ with ArmIMU2Frame as
+    the authors' code does (spec §14 item 5); ``consistent`` with its own frame.
+    """
+
+    duration: float = DEFAULT_DURATION
+    seed: int = 0
+    reference_csv: str | None = None
+    adapt: bool = True
+    regressor: str = "original"
+    theta0: str = "zero"  # or "true"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"duration must be a positive number of seconds, got {self.duration}")
+        if self.regressor not in REGRESSOR_ROTATIONS:
+            raise ConfigError(f"regressor must be one of {', '.join(REGRESSOR_ROTATIONS)}, got {self.regressor!r}")
+        if self.theta0 not in ("zero", "true"):
+            raise ConfigError(f"theta0 must be 'zero' or 'true', got {self.theta0!r}")
+
+
+def reference_for(config: TaweConfig, n_samples: int) -> Reference:
+    """The run's reference in (q_RUD, q_FE), generated or read from the CSV (r_1 = RUD,
+    r_2 = FE; optional w_1..w_4 disturbance columns act on the plant's 4 inputs)."""
+    if config.reference_csv is not None:
+        return read_reference_csv(config.reference_csv, dim=2, timestep=tawe.TIMESTEP, n_samples=n_samples, n_inputs=4)
+    rng = np.random.default_rng(config.seed)
+    signal = random_harmonic(rng, 2, 0.4, np.linspace(0.2, 0.4, 10))
+    return harmonic_reference(signal, sample_times(n_samples, tawe.TIMESTEP), REFERENCE_SCALE)
+
+
+def true_parameters() -> np.ndarray:
+    """θ* (19), the reference values for the estimates: the hand as the uncertain body at
+    the ArmIMU2AdjustFrame origin (mass, inertia about that origin by the parallel-axis
+    theorem, vertex masses μ1..μ3 that put its weight at the hand COM; μ4 = m − Σμ) and
+    the true damping (b1 ×3, b2 ×6). Weights and damping are then exact; the inertia is
+    not (the study's uncertain body has its mass at the frame origin and no first moment,
+    so no θ reproduces the hand's inertia exactly)."""
+    p = tawe.TRUE_PARAMETERS
+    m, c = p.hand.mass, np.array(p.hand.com)
+    inertia = p.hand.tensor() + m * (c @ c * np.eye(3) - np.outer(c, c))
+    vertices = p.tetrahedron_vertices()
+    mu = np.linalg.solve(np.vstack([np.ones(4), vertices.T]), np.r_[m, m * c])
+    i6 = [inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2], inertia[2, 2]]
+    return np.r_[m, i6, mu[:3], [p.b_hand] * 3, [p.b_exo] * 6]
+
+
+def gains_for(config: TaweConfig) -> IORACGains:
+    """Spec §9: c1 = 2, K1 = 4 I, K3 = 2 I, K2 = 2 K4 / c1 = 0.25 I, J_w = 0.5 Bᵀ, Δt = 4 ms."""
+    return IORACGains(
+        K1=4.0 * np.eye(2),
+        K3=2.0 * np.eye(2),
+        c1=2.0,
+        c1_for_K2=2.0,
+        gamma_inv=GAMMA,
+        dt=2 * tawe.TIMESTEP,
+        feedback="iorac",
+        disturbance_jacobian=lambda model: model.disturbance_jacobian(),
+        adapt=config.adapt,
+    )
+
+
+class TaweTorqueController:
+    """IO-RAC on the reduced model, returning the plant's 4 inputs (human torques 0)."""
+
+    def __init__(self, inner: IORACController):
+        self.inner = inner
+        self.parameter_names = inner.parameter_names
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return self.inner.parameters
+
+    def reset(self, measurement: Measurement) -> None:
+        self.inner.reset(measurement)
+
+    def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
+        out = self.inner.compute(measurement, ref)
+        zero = np.zeros(2)
+        return ControlOutput(u=np.r_[zero, out.u], u_feedback=np.r_[zero, out.u_feedback], extras=out.extras)
+
+
+def build_controller(config: TaweConfig, kin_model) -> TaweTorqueController:
+    model = tawe.TaweIORACModel(tawe.CONTROLLER_NO_WKI, kin_model, regressor_rotation=REGRESSOR_ROTATIONS[config.regressor])
+    theta_true = true_parameters()
+    theta0 = theta_true if config.theta0 == "true" else None
+    return TaweTorqueController(IORACController(model, gains_for(config), theta0=theta0, true_parameters=theta_true))
+
+
+class ClosureMonitor:
+    """Recorder of the loop-closure error (largest weld and wrist-equality residuals and
+    rates, :meth:`TawePlant.closure_error`) every ``every`` samples."""
+
+    def __init__(self, every: int = 50):
+        self.every = int(every)
+        self.worst: dict[str, float] = {}
+
+    def start(self, info) -> None:
+        self.worst = {}
+
+    def record(self, sample) -> None:
+        if sample.index % self.every:
+            return
+        for key, value in sample.plant.closure_error().items():
+            self.worst[key] = max(self.worst.get(key, 0.0), value)
+
+    def finish(self, ok: bool, reason: str | None) -> None:
+        pass
+
+
+@dataclass
+class RunResult:
+    arrays: dict[str, np.ndarray]
+    wall_time: float
+    closure: dict[str, float]
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def run_one(
+    config: TaweConfig,
+    reference: Reference,
+    *,
+    recorders: Sequence = (),
+    progress: bool = True,
+    cad_meshes: str | Path | None = None,
+) -> RunResult:
+    """Simulate IO-RAC (no WKI) on the true TAWE plant (scene model: same dynamics, with
+    floor, light and camera for videos; CAD meshes when given or in $IORAC_MJ_CAD_MESHES)."""
+    plant = tawe.TawePlant(model=tawe.load(scene=True, cad_meshes=cad_meshes))
+    plant.model_path = MJCF_DIR / "tawe_scene.xml"
+    controller = build_controller(config, tawe.load())
+    arrays = ArrayRecorder(extras=("lyapunov",))
+    closure = ClosureMonitor()
+    start = time.perf_counter()
+    simulate(
+        plant,
+        controller,
+        reference,
+        control_every=2,
+        recorders=[arrays, closure, *recorders],
+        name="tawe no_wki",
+        true_parameters=true_parameters(),
+        options=asdict(config),
+        progress=progress,
+    )
+    wall = time.perf_counter() - start
+    res = RunResult(arrays.result(), wall, dict(closure.worst))
+    res.metrics = run_metrics(res)
+    return res
+
+
+# --------------------------------------------------------------------------- metrics
+def _stats(err: np.ndarray, mask: np.ndarray) -> dict[str, list[float]]:
+    e = err[mask]
+    if e.size == 0:
+        return {"rms": [math.nan] * err.shape[1], "max": [math.nan] * err.shape[1]}
+    return {"rms": np.sqrt(np.mean(e**2, axis=0)).tolist(), "max": np.max(np.abs(e), axis=0).tolist()}
+
+
+def run_metrics(res: RunResult) -> dict[str, Any]:
+    a = res.arrays
+    t = a["t"]
+    err = a["q"][:, :2] - a["ref"]
+    theta = a["p_hat"][-1]
+    theta_true = true_parameters()
+    return {
+        "axes": ["q_RUD", "q_FE"],
+        "tracking_error": {
+            "whole_run": _stats(err, np.ones_like(t, bool)),
+            "after_10s": _stats(err, t >= 10.0),
+            "last_10_percent": _stats(err, t >= 0.9 * t[-1]),
+        },
+        "max_abs_u_tawe": np.max(np.abs(a["u"][:, 2:]), axis=0).tolist(),
+        "closure_max": res.closure,
+        "parameters": {
+            n: {"estimate": float(e), "true": float(v)} for n, e, v in zip(a["p_names"], theta, theta_true)
+        },
+        "wall_time_s": res.wall_time,
+        "real_time_factor": float(t[-1] / res.wall_time) if res.wall_time > 0 else math.nan,
+    }
+
+
+def summary_rows(res: RunResult) -> list[dict[str, Any]]:
+    tr = res.metrics["tracking_error"]
+    return [
+        {
+            "axis": axis,
+            "rms_all [rad]": tr["whole_run"]["rms"][j],
+            "max_all [rad]": tr["whole_run"]["max"][j],
+            "rms_after_10s [rad]": tr["after_10s"]["rms"][j],
+            "max_after_10s [rad]": tr["after_10s"]["max"][j],
+        }
+        for j, axis in enumerate(("RUD", "FE"))
+    ]
+
+
+# --------------------------------------------------------------------------- figures
+def figures(res: RunResult, out: cli.OutputDir) -> list[Path]:
+    """Fig. 6 panels 1–3: RUD and FE against the reference (±1.1 rad) and the tracking
+    errors (±0.05 rad)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = res.arrays
+    t = a["t"]
+    s = max(1, len(t) // 6000)
+    err = a["q"][:, :2] - a["ref"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), constrained_layout=True, sharex=True)
+    for j, name in enumerate(("RUD", "FE")):
+        ax = axes[j]
+        ax.plot(t[::s], a["ref"][::s, j], "k--", lw=1, label=f"r_{name}")
+        ax.plot(t[::s], a["q"][::s, j], lw=1, label=f"q_{name}")
+        ax.set_ylim(-1.1, 1.1)
+        ax.set_ylabel("rad")
+        ax.set_title(f"{name}: wrist angle and reference")
+        ax.legend(fontsize=8)
+    ax = axes[2]
+    ax.plot(t[::s], err[::s, 0], lw=1, label="RUD")
+    ax.plot(t[::s], err[::s, 1], lw=1, label="FE")
+    ax.set_ylim(-0.05, 0.05)
+    ax.set_title("tracking errors q_p - r")
+    ax.set_ylabel("rad")
+    ax.set_xlabel("t [s]")
+    ax.legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("TAWE IO-RAC without wrist kinematic identification (Fig. 6, top rows)")
+    return [cli.save_figure_atomic(fig, out.file("figures/fig6_no_wki.png"))]
+
+
+# ------------------------------------------------------------------------ experiment
+def make_parser():
+    p = cli.common_parser("tawe_no_wki", "TAWE wrist exoskeleton: IO-RAC without wrist kinematic identification "
+                          "(paper Fig. 6, top rows).", DEFAULT_DURATION, default_seed=0)
+    p.add_argument("--no-adapt", action="store_true", help="freeze the parameter estimates")
+    p.add_argument("--theta0", choices=("zero", "true"), default="zero",
+                   help="initial estimates: zero (the study) or the true hand and damping values")
+    p.add_argument("--regressor", choices=tuple(REGRESSOR_ROTATIONS), default="original",
+                   help="original: uncertain inertia rotated with ArmIMU2Frame as in the authors' code; "
+                        "consistent: with its own frame")
+    p.add_argument("--cad-meshes", type=Path, default=None, metavar="DIR",
+                   help="the authors' TAWE STL folder for the video/MCAP (default $IORAC_MJ_CAD_MESHES)")
+    return p
+
+
+def run_experiment(argv: Sequence[str] | None = None) -> int:
+    """Entry point of experiments/tawe_no_wki.py."""
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    config = TaweConfig(
+        duration=args.duration,
+        seed=args.seed,
+        reference_csv=None if args.reference is None else str(args.reference),
+        adapt=not args.no_adapt,
+        regressor=args.regressor,
+        theta0=args.theta0,
+    )
+    n = sample_count(config.duration, tawe.TIMESTEP)
+    reference = reference_for(config, n)  # validates the CSV before anything is written
+    mesh_log: list[str] = []
+    if args.cad_meshes is not None or tawe.cad_mesh_dir() is not None:
+        _, mesh_log = tawe.build_spec(scene=True, cad_meshes=args.cad_meshes)  # fails early on a bad folder
+    out = cli.OutputDir(args.out or cli.default_out_dir(parser.prog))
+    out.check_writable()
+    with out:
+        recorders = []
+        if not args.no_mcap:
+            from iorac_mj.foxglove import McapRecorder, SiteMarkers
+
+            mcap = McapRecorder(out.file("iorac.mcap"), markers=[SiteMarkers(list(tawe.TETRAHEDRON_SITES), connect=True)])
+            recorders.append(mcap)
+            for line in mesh_log:
+                mcap.log(line, level="info")
+        if args.video:
+            from iorac_mj.render import VideoRecorder
+
+            recorders.append(VideoRecorder(out.file("iorac.mp4"), camera="side", multisampling=0))
+        res = run_one(config, reference, recorders=recorders, progress=not args.no_progress, cad_meshes=args.cad_meshes)
+        arrays = {k: v for k, v in res.arrays.items() if k not in ("disturbance",)}
+        written = [cli.write_npz_atomic(out.file("iorac.npz"), coordinate_names=np.array(tawe.COORDINATE_NAMES), **arrays)]
+        written += [r.path for r in recorders if getattr(r, "path", None) is not None]
+        metrics = {"experiment": parser.prog, "config": asdict(config), "n_samples": n, "mesh_log": mesh_log,
+                   "run": res.metrics}
+        written.append(cli.write_json_atomic(out.file("metrics.json"), metrics))
+        written += figures(res, out)
+        print(f"\n{parser.prog}: tracking errors (duration {config.duration:g} s, regressor {config.regressor})")
+        print(cli.format_table(summary_rows(res)))
+        closure = res.closure
+        print(f"\nloop closure (max): {closure.get('position', math.nan):.2e} m, {closure.get('rotation', math.nan):.2e} rad")
+        for line in mesh_log:
+            print(line)
+        print(f"\noutputs in {out.path.resolve()}")
+        for f in written:
+            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
+        print(f"wall time: {res.wall_time:.1f} s (real-time factor {res.metrics['real_time_factor']:.2f})")
+    return 0
