@@ -6,15 +6,18 @@ Tolerances: poses and the study's coordinates after ``set_wrist_state`` are exac
 fixture and agree to ~5e-11 (checked at 1e-9). The plant's preserved accelerations are
 MuJoCo's soft-constraint solution; with the model's equality regularisation they agree
 with the exact-constraint ``qdd_ideal`` to ≈ 4e-6 relative (checked at 1e-4, the issue's
-bound). Closure over experiment-like motion: < 1e-6 m / rad (measured ≈ 1e-9 m, 1e-8 rad;
-the residual *rate*, ≈ 4e-6 rad/s, is RK4 truncation error at h = 2 ms — it scales as h⁴ —
-and is checked at 1e-5).
+bound). Closure over experiment-like motion: < 1e-6 m / rad. Measured: 10 s of random
+smooth torques (below) ≈ 2e-9 m, 1e-8 rad; the 60 s no-WKI IO-RAC experiment (seed 0,
+|q_FE| up to 1.1 rad, |q̇_p| up to ~2 rad/s) 2.4e-9 m, 2.2e-8 rad, with residual rates
+1.1e-6 m/s and 9.8e-6 rad/s (``IORAC_MJ_SLOW=1`` runs that check, ~20 s). The rate is RK4
+truncation error at h = 2 ms — it scales as h⁴ — and is checked at 2e-5.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -349,3 +352,15 @@ def test_load_writes_dynamic_parameters_through_mjspec():
     np.testing.assert_allclose(M, chain.mass_matrix() + np.diag(m.dof_armature), rtol=0, atol=1e-15)
     weights = -d.qfrc_bias + d.qfrc_gravcomp  # at rest: gravity and its compensation only
     np.testing.assert_allclose(weights, chain.gravity_force(), rtol=0, atol=1e-14)
+
+
+@pytest.mark.skipif(os.environ.get("IORAC_MJ_SLOW") != "1", reason="60 s run (~20 s); set IORAC_MJ_SLOW=1")
+def test_closure_over_the_60s_experiment():
+    from iorac_mj.studies import tawe as study
+
+    config = study.TaweConfig(duration=60.0, seed=0)
+    reference = study.reference_for(config, 30001)
+    res = study.run_one(config, reference, progress=False)
+    c = res.closure
+    assert c["position"] < 1e-6 and c["rotation"] < 1e-6 and c["wrist"] < 1e-6, c
+    assert c["position_rate"] < 2e-5 and c["rotation_rate"] < 2e-5, c

@@ -172,14 +172,12 @@ class ClosedChain:
         :meth:`evaluate`); J̇_c is along ``data.qvel`` (zeros when not ``with_dot``)."""
         rows = self.rows(data, with_dot)
         G, G_dot = self.preserved.jacobian(data)
-        n_c, n_p = self.n_constraints, self.preserved.n
-        A = np.vstack([rows.jacobian, G])
-        rhs = np.zeros((self.model.nv, n_p))
-        rhs[n_c:] = np.eye(n_p)
-        Jc = np.linalg.solve(A, rhs)
+        n_c = self.n_constraints
+        A_inv = np.linalg.inv(np.vstack([rows.jacobian, G]))  # one factorisation for both maps
+        Jc = A_inv[:, n_c:]
         if not with_dot:
             return Jc, np.zeros_like(Jc)
-        Jc_dot = -np.linalg.solve(A, np.vstack([rows.jacobian_dot, G_dot]) @ Jc)
+        Jc_dot = -A_inv @ (np.vstack([rows.jacobian_dot, G_dot]) @ Jc)
         return Jc, Jc_dot
 
     # ------------------------------------------------------------- manifold placement

@@ -525,11 +525,6 @@ def _rot_x_times(a: float, M: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross is ~20x slower on 3-vectors; this runs several times per plant step
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
     """Map the four wrist hinge angles (a1, c1, a2, c2) [rad] (and rates) to the study's
     (q_RUD, q_FE, q_SP) with the Jacobian G and its time derivative (analytic).
@@ -568,11 +563,16 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     thd = np.asarray(hinge_rates, float)
     rates = G @ thd
     phid, thetad = rates[1], rates[2]
+    # Ω_j = Σ_{k>j} w_k θ̇_k (reverse cumulative sum, shifted), ẇ_j = −Ω_j × w_j
+    contrib = W * thd
+    Omega = np.zeros((3, 4))
+    Omega[:, 2] = contrib[:, 3]
+    Omega[:, 1] = Omega[:, 2] + contrib[:, 2]
+    Omega[:, 0] = Omega[:, 1] + contrib[:, 1]
     W_dot = np.empty((3, 4))
-    Omega = np.zeros(3)
-    for j in range(3, -1, -1):
-        W_dot[:, j] = -_cross(Omega, W[:, j])
-        Omega = Omega + W[:, j] * thd[j]
+    W_dot[0] = Omega[2] * W[1] - Omega[1] * W[2]
+    W_dot[1] = Omega[0] * W[2] - Omega[2] * W[0]
+    W_dot[2] = Omega[1] * W[0] - Omega[0] * W[1]
     c2_ = ct * ct
     Einv_dot = np.array(
         [
@@ -1019,7 +1019,7 @@ class TaweIORACModel:
         # warm start: the previous split moved on by the previous hinge rates over the
         # control period (Newton then needs ~2 steps)
         a0, c0 = self._split
-        a, c = split_wrist_rotation(float(q[0]), float(q[1]), tol=1e-13,
+        a, c = split_wrist_rotation(float(q[0]), float(q[1]), tol=1e-12,
                                     start=(a0 + self._dt * self._split_rate[0], c0 + self._dt * self._split_rate[1]))
         self._split = (a, c)
         qpos = np.zeros(self.model.nq)
