@@ -13,6 +13,16 @@
   coordinates (q_RUD, q_FE, q_SP) are the z-y-x Euler angles of that rotation and are
   computed by iorac_mj.robots.tawe.wrist_angles. Option A (three Euler hinges plus a
   constraint MuJoCo cannot express) would need a Python-side constraint or a penalty.
+  The four hinges move one rigid body, so one hinge motion leaves the hand still and has
+  no inertia: each wrist hinge carries an armature of 1e-10 kg m^2 to keep MuJoCo's
+  inertia matrix invertible (no force acts along that motion; effect on the reduced
+  inertia ~1e-8 relative).
+
+  Load the model through iorac_mj.robots.tawe.load: it also corrects two compiled
+  constants that set the equality regularisation (the wrist hinges' inverse-inertia
+  estimate, ~1/armature otherwise, and a global 1e-4 factor for a stiff solve). The raw
+  file compiles and runs, with softer equalities (preserved accelerations off by up to
+  a few percent).
 
   Hand damping: the study damps the Euler-angle rates (b1 = 0.1 N m s/rad on q_RUD, q_FE,
   q_SP), which are nonlinear in the hinge rates. It is realised by the three fixed tendons
