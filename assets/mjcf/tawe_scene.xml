@@ -21,6 +21,6 @@
     <light pos="0 0.1 1.0" dir="0 0 -1" directional="true"/>
     <geom name="floor" size="0 0 0.05" pos="0 0 -0.25" type="plane" material="groundplane"
           contype="0" conaffinity="0"/>
-    <camera name="side" pos="0.45 0.25 0.15" xyaxes="-0.5 0.866 0 -0.2 -0.115 0.973" fovy="45"/>
+    <camera name="side" pos="0.42 -0.12 0.32" mode="targetbody" target="hand" fovy="45"/>
   </worldbody>
 </mujoco>

@@ -37,8 +37,8 @@ _EXO_IMU2_IN_ATTACH = np.array([-0.005, -0.030, 0.001])
 
 
 def forearm() -> TriMesh:
-    """Forearm: a capsule ending 25 mm short of the wrist centre, with a wrist cuff ring."""
-    end = _WRIST_CENTRE_IN_FOREARM - np.array([0.0, 0.025, 0.0])
+    """Forearm: a capsule whose cap ends 5 mm short of the wrist centre, with a cuff ring."""
+    end = _WRIST_CENTRE_IN_FOREARM - np.array([0.0, 0.035, 0.0])
     start = end - np.array([0.0, 0.22, 0.0])
     wrist_cuff = cylinder(end - np.array([0.0, 0.012, 0.0]), end, 0.033)
     return merge([capsule(start, end, 0.030), wrist_cuff])
@@ -46,9 +46,9 @@ def forearm() -> TriMesh:
 
 def hand() -> TriMesh:
     """Hand: palm box around the hand COM, a finger block and a thumb capsule."""
-    palm_centre = _HAND_COM_IN_ADJUST + np.array([0.0, -0.01, 0.0])
-    palm = box((0.085, 0.090, 0.030), palm_centre)
-    fingers = box((0.075, 0.080, 0.020), palm_centre + np.array([0.0, 0.085, -0.004]))
+    palm_centre = _HAND_COM_IN_ADJUST + np.array([0.0, -0.02, 0.0])
+    palm = box((0.085, 0.110, 0.030), palm_centre)  # reaches back to the wrist
+    fingers = box((0.075, 0.080, 0.020), palm_centre + np.array([0.0, 0.095, -0.004]))
     thumb = capsule(palm_centre + np.array([0.040, -0.02, -0.005]),
                     palm_centre + np.array([0.060, 0.040, -0.010]), 0.011)
     return merge([palm, fingers, thumb])
