@@ -364,3 +364,22 @@ def test_closure_over_the_60s_experiment():
     c = res.closure
     assert c["position"] < 1e-6 and c["rotation"] < 1e-6 and c["wrist"] < 1e-6, c
     assert c["position_rate"] < 2e-5 and c["rotation_rate"] < 2e-5, c
+
+
+def test_sensors_are_the_imu_frames(plant):
+    s = SAMPLES[5]
+    q, qd = np.array(s["q"]), np.array(s["qd"])
+    plant.set_state(q[0], q[1], qd[0], qd[1], exo_guess=q[3:])
+    meas = plant.measure(0.0)
+    sl = tawe.sensor_slices(plant.model)
+    pose = np.array(s["poses"]["ArmIMU2Frame"])
+    np.testing.assert_allclose(meas.sensors[sl["IMU2_pos"]], pose[:3], atol=1e-9)
+    quat = meas.sensors[sl["IMU2_quat"]]
+    np.testing.assert_allclose(quat * np.sign(quat @ pose[3:]), pose[3:], atol=1e-9)
+    np.testing.assert_allclose(meas.sensors[sl["IMU1_quat"]], [1, 0, 0, 0], atol=1e-15)
+    # gyro: hand angular velocity in the IMU2 frame = z-y-x Euler-rate map of spec §11
+    phi, theta = q[1], q[2]
+    E = np.array([[1, 0, -np.sin(theta)], [0, np.cos(phi), np.sin(phi) * np.cos(theta)],
+                  [0, -np.sin(phi), np.cos(phi) * np.cos(theta)]])  # (φ̇, θ̇, ψ̇) -> ω_body
+    np.testing.assert_allclose(meas.sensors[sl["IMU2_gyro"]], E @ qd[[1, 2, 0]], atol=1e-9)
+    np.testing.assert_allclose(meas.sensors[sl["w3_pos"]], q[5], atol=1e-12)

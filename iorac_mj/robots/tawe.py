@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import mujoco
@@ -643,6 +642,20 @@ class WristPreservedCoordinates:
         G[:, self.dofs] = wm.G[:2]
         G_dot[:, self.dofs] = wm.G_dot[:2]
         return G, G_dot
+
+
+def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    """Where each named sensor sits in ``MjData.sensordata`` (and in
+    ``Measurement.sensors`` of :class:`TawePlant`): ``IMU1_quat``/``IMU2_quat`` world
+    frame quaternions [w, x, y, z], ``IMU1_pos``/``IMU2_pos`` world positions [m],
+    ``IMU2_gyro`` the hand IMU's angular velocity in its own frame [rad/s], ``w1_pos``..
+    ``w6_pos`` the exo joint angles [rad]."""
+    out = {}
+    for i in range(model.nsensor):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i)
+        adr, dim = int(model.sensor_adr[i]), int(model.sensor_dim[i])
+        out[name] = slice(adr, adr + dim)
+    return out
 
 
 def study_jacobian(
