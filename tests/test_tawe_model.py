@@ -383,3 +383,45 @@ def test_sensors_are_the_imu_frames(plant):
                   [0, -np.sin(phi), np.cos(phi) * np.cos(theta)]])  # (φ̇, θ̇, ψ̇) -> ω_body
     np.testing.assert_allclose(meas.sensors[sl["IMU2_gyro"]], E @ qd[[1, 2, 0]], atol=1e-9)
     np.testing.assert_allclose(meas.sensors[sl["w3_pos"]], q[5], atol=1e-12)
+
+
+def test_stepped_hand_damping_matches_per_stage_exact_damping():
+    """The plant's Euler-rate damping (tendons, G held at the step's predicted midpoint)
+    against the same damping evaluated exactly at every RK4 stage (a passive-force
+    callback): the wrist angles agree to < 1e-8 rad after 3 s of driven motion."""
+
+    def run(exact: bool) -> tuple[np.ndarray, float]:
+        plant = tawe.TawePlant()
+        span = 0.0
+        m = plant.model
+        if exact:
+            m.tendon_damping[:] = 0.0
+            b = plant.params.b_hand
+
+            def passive(model, data):
+                if model.nv != m.nv:
+                    return
+                wm = tawe.wrist_angles(data.qpos[:4], data.qvel[:4])
+                data.qfrc_passive[:4] -= b * wm.G.T @ (wm.G @ data.qvel[:4])
+
+            mujoco.set_mjcb_passive(passive)
+        try:
+            rng = np.random.default_rng(1)
+            f, a, ph = np.linspace(0.2, 0.8, 6), rng.uniform(-0.3, 0.3, (2, 6)), rng.uniform(0, 6, (2, 6))
+            B0 = np.array([[0.4788, 0.3102], [-0.2264, 0.6698]])
+            h0 = np.array([-0.1713, -0.5697])
+            h = m.opt.timestep
+            for k in range(int(3.0 / h)):
+                if k % 2 == 0:
+                    meas = plant.measure(k * h)
+                    span = max(span, float(np.abs(meas.q[:2]).max()))
+                    drive = (a * np.sin(2 * np.pi * f * k * h + ph)).sum(axis=1)
+                    plant.apply(np.r_[0.0, 0.0, np.linalg.solve(B0, -h0 - 3.0 * meas.q[:2] - 0.08 * meas.qd[:2] + drive)])
+                plant.step()
+            return plant.measure(3.0).q, span
+        finally:
+            mujoco.set_mjcb_passive(None)
+
+    (q_plant, span), (q_exact, _) = run(False), run(True)
+    assert span > 0.05  # it moved
+    assert np.abs(q_plant - q_exact).max() < 1e-8

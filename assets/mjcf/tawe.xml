@@ -29,7 +29,9 @@
   below (damping b1 each): a fixed tendon's velocity is sum_j coef_j * qvel_j, so with the
   coefficients set to the rows of the wrist-angle Jacobian G = d(q_RUD, q_FE, q_SP)/d(hinges)
   the passive force is exactly -b1 G^T G qvel. The coefficients here are G at q = 0;
-  iorac_mj.robots.tawe refreshes them from the current pose (TawePlant: before every step).
+  iorac_mj.robots.tawe refreshes them: exact G at an evaluated state (TawePlant.forward),
+  G at the predicted mid-step pose before every step (second-order in h; ~1e-9 rad from
+  per-stage exact damping after seconds of motion, tests/test_tawe_model.py).
 
   Human inputs (spec §5.3): u_RUD is a torque about the z axis of the fixed wrist base frame
   on the hand, u_FE a torque about the hand's own x axis. Both are site-transmission motors,

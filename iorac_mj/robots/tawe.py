@@ -853,10 +853,11 @@ class TawePlant:
     positions, the IMU2 gyro, the exo joint angles; layout in the model's ``<sensor>``).
 
     Hand damping on the Euler-angle rates: before every step the rate tendons' coefficients
-    are set to the rows of G at the step's start pose, so the damping force is
-    ``−b1 Gᵀ G θ̇`` with the live hinge rates in every RK4 stage and G held over the 2 ms
-    step (G changes by O(h |q̇|) within a step; exact at every state where the model is
-    evaluated with :meth:`forward`).
+    are set to the rows of G at the pose predicted for the middle of the step, so the
+    damping force is ``−b1 Gᵀ G θ̇`` with the live hinge rates in every RK4 stage and G
+    held over the 2 ms step (second-order accurate: against damping evaluated exactly at
+    every RK4 stage the wrist angles differ by ~1e-9 rad after 5 s, the size of the RK4
+    error itself). :meth:`forward` evaluates G exactly at the current state.
 
     Args:
         params: plant parameter set (default: the true one).
@@ -897,9 +898,16 @@ class TawePlant:
         self.reset()
 
     # ------------------------------------------------------------------ state helpers
-    def refresh_damping(self) -> WristMap:
-        """Set the rate tendons' coefficients to G at the current pose; returns the map."""
-        wm = self._pc.wrist(self.data)
+    def refresh_damping(self, midpoint: bool = False) -> WristMap:
+        """Set the rate tendons' coefficients to G at the current pose, or (``midpoint``)
+        at the pose predicted for the middle of the next step, ``θ + (h/2) θ̇``; returns
+        the map used."""
+        if midpoint:
+            d = self.data
+            theta = d.qpos[self._wrist_q] + 0.5 * self.model.opt.timestep * d.qvel[self._wrist_v]
+            wm = wrist_angles(theta)
+        else:
+            wm = self._pc.wrist(self.data)
         prm = self.model.wrap_prm
         for row, adr in zip(wm.G, self._wrap):
             prm[adr : adr + 4] = row
@@ -962,7 +970,10 @@ class TawePlant:
         self.data.ctrl[self._actuators] = u
 
     def step(self) -> None:
-        self.refresh_damping()
+        # G held over the step at the predicted midpoint pose: second-order accurate in h
+        # (holding the start-of-step G gives ~1e-7 rad drift in 5 s against per-stage
+        # exact damping; the midpoint ~1e-9, the size of the RK4 error itself)
+        self.refresh_damping(midpoint=True)
         mujoco.mj_step(self.model, self.data)
 
 
