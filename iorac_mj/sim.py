@@ -273,11 +273,16 @@ def _progress_bar(total: int, enabled: bool, desc: str):
     return tqdm(total=total, desc=desc, unit="step", unit_scale=True, mininterval=0.5, leave=False)
 
 
+def _dof_name(model: mujoco.MjModel, dof: int) -> str:
+    """Name of the joint owning degree of freedom ``dof`` (its index when unnamed)."""
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.dof_jntid[dof]))
+    return name or str(dof)
+
+
 def check_finite_state(plant: Plant, t: float, max_speed: float) -> None:
     """Raise :class:`SimulationError` naming the quantity when the plant state is not
     finite or a joint speed exceeds ``max_speed`` [rad/s or m/s]."""
     data = plant.data
-    names = plant.coordinate_names
     for label, vec in (("qpos", data.qpos), ("qvel", data.qvel)):
         bad = ~np.isfinite(vec)
         if bad.any():
@@ -286,9 +291,9 @@ def check_finite_state(plant: Plant, t: float, max_speed: float) -> None:
     fast = np.abs(data.qvel) > max_speed
     if fast.any():
         j = int(np.flatnonzero(fast)[0])
-        name = names[j] if j < len(names) else str(j)
         raise SimulationError(
-            t, f"qvel[{name}]", f"= {data.qvel[j]:.3g} exceeds the sane range |qvel| <= {max_speed:g}"
+            t, f"qvel[{_dof_name(plant.model, j)}]",
+            f"= {data.qvel[j]:.3g} exceeds the sane range |qvel| <= {max_speed:g}",
         )
     if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
         raise SimulationError(t, "qacc", "is not finite (MuJoCo reset the state: the run diverged)")

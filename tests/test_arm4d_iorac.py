@@ -273,3 +273,28 @@ def test_unknown_controller_exit_2(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown controller 'lqr'" in lines[0], res.stderr
     assert not out.exists()
+
+
+def test_divergence_stops_with_time_and_quantity(arm4d):
+    """A destabilising controller: the run stops with the simulated time and the joint."""
+    from iorac_mj.errors import SimulationError
+    from iorac_mj.sim import ControlOutput
+
+    class Destabilising:
+        parameter_names, parameters = (), np.zeros(0)
+
+        def reset(self, m):
+            pass
+
+        def compute(self, m, ref):
+            u = 1e3 * m.qd + np.array([0.0, 0.0, 0.0, 50.0])
+            return ControlOutput(u=u, u_feedback=u)
+
+    ref = smooth_reference(20.0)
+    rec = ArrayRecorder()
+    with pytest.raises(SimulationError) as info:
+        simulate(arm4d.Arm4DPlant(arm4d.load()), Destabilising(), ref, recorders=[rec], progress=False)
+    err = info.value
+    assert 0 < err.time < 20.0 and err.quantity.startswith(("qvel[j", "qpos[", "qacc", "ctrl", "controller"))
+    assert f"t = {err.time:.3f} s" in str(err)
+    assert rec.ok is False and "simulation stopped" in rec.reason
