@@ -36,6 +36,19 @@ from iorac_mj.dynamics.chain import (
 )
 
 
+# [v]× = (v @ _SKEW_MAP).reshape(3, 3): one matmul builds the cross-product matrices of
+# many vectors at once (fancy-index assignment costs several times more on small arrays).
+_SKEW_MAP = np.zeros((3, 9))
+for _k, (_r, _c, _s) in enumerate(((0, 1, -1), (0, 2, 1), (1, 0, 1), (1, 2, -1), (2, 0, -1), (2, 1, 1))):
+    _src = (2, 1, 2, 0, 1, 0)[_k]
+    _SKEW_MAP[_src, 3 * _r + _c] = _s
+
+
+def skew_rows(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices [v]× (p, 3, 3) of the rows of ``v`` (p, 3)."""
+    return (v @ _SKEW_MAP).reshape(-1, 3, 3)
+
+
 @dataclass(frozen=True)
 class UncertainBodySpec:
     """An uncertain body rigidly attached to ``body_id``.
@@ -130,6 +143,11 @@ class AdaptiveChainModel:
             self._unc_load_idx = np.array(self._unc_loads)
             width = self._k + 4
             self._flat_layout = np.array([b * width + j for b, j in self.layout], dtype=int)
+            self._local_buf = np.empty((len(self.uncertain), width, self.chain.nv))
+            self._diagonal_basis = self._k == 3 and all(
+                np.array_equal(E, np.diag(np.eye(3)[j])) for j, E in enumerate(self._basis)
+            )
+        self._Z = None
 
     @property
     def nv(self) -> int:
@@ -184,40 +202,53 @@ class AdaptiveChainModel:
         ``(compensation(ζ, ζ̇), regressor(ζ, ζ̇), ξᵀ M̂ ξ)`` (same values as the three
         separate methods; this is the hot path of a closed-loop run)."""
         ch = self.chain
-        Z = np.stack((zeta_dot, zeta, ch.qd, xi), axis=1)  # (n, 4)
-        A = ch._J @ Z  # (p, 6, 4): J ζ̇, J ζ, J q̇, J ξ per point
-        Ad = ch._Jd @ zeta  # (p, 6)
-        acc = A[:, :, 0] + Ad  # J ζ̇ + J̇ ζ
-        av, aw = acc[:, :3], acc[:, 3:]
-        bw, omega = A[:, 3:, 1], A[:, 3:, 2]
+        p = len(ch._pts)
+        if self._Z is None or self._Z.shape[0] != ch.nv:
+            self._Z = np.empty((ch.nv, 4))
+            self._F = np.empty((p, 6))
+        Z, F = self._Z, self._F
+        Z[:, 0], Z[:, 1], Z[:, 2], Z[:, 3] = zeta_dot, zeta, ch.qd, xi
+        J = ch._J
+        A = J @ Z  # (p, 6, 4): J ζ̇, J ζ, J q̇, J ξ per point
+        acc = A[:, :, 0] + ch._Jd @ zeta  # J ζ̇ + J̇ ζ
         Iw = ch._world_inertia()
+        W = Iw @ A[:, 3:, :]  # (p, 3, 4): Iʷ Jω [ζ̇, ζ, q̇, ξ]
         mass = ch._pt_mass
-        # M ζ̇ + C ζ
-        tw = (Iw @ aw[:, :, None])[:, :, 0]
+        # M ζ̇ + C ζ as a force/torque pair per point, then Jᵀ (force; torque)
+        F[:, :3] = mass[:, None] * acc[:, :3]
+        Iaw = (Iw @ acc[:, 3:, None])[:, :, 0]
         if self.factorization == "consistent":
-            tw += cross_axis(omega, (Iw @ bw[:, :, None])[:, :, 0], axis=-1)
+            F[:, 3:] = Iaw + (skew_rows(A[:, 3:, 2]) @ W[:, :, 1:2])[:, :, 0]  # + ω × Iʷ Jω ζ
         else:
-            tw -= cross_axis((Iw @ omega[:, :, None])[:, :, 0], bw, axis=-1)
-        force = np.concatenate(((mass[:, None] * av), tw), axis=1)  # (p, 6)
-        inertial = (force[:, None, :] @ ch._J)[:, 0].sum(axis=0)
+            F[:, 3:] = Iaw - (skew_rows(W[:, :, 2]) @ A[:, 3:, 1:2])[:, :, 0]  # − (Iʷ ω) × Jω ζ
+        inertial = F.reshape(-1) @ J.reshape(-1, ch.nv)
         compensation = inertial - ch.gravity_force() - ch.damping_force()
         # ξᵀ M ξ
-        xv, xw = A[:, :3, 3], A[:, 3:, 3]
-        xMx = float(mass @ (xv * xv).sum(axis=1) + (xw[:, None, :] @ Iw @ xw[:, :, None]).sum())
+        xv = A[:, :3, 3]
+        xMx = float(mass @ (xv * xv).sum(axis=1) + (A[:, 3:, 3] * W[:, :, 3]).sum())
         if not self._batched:
             return compensation, self.regressor(zeta, zeta_dot), xMx
         # regressor of the uncertain bodies (their points are among the chain's points)
         u = self._unc_slot
-        Jv, Jw = ch._Jv[u], ch._Jw[u]
+        Ju = J[u]
         R = ch.rotation[self._rot_body]
         B, k = len(u), self._k
-        local = np.empty((B, k + 4, ch.nv))
-        local[:, 0] = (av[u][:, None, :] @ Jv)[:, 0]
-        Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
-        Ea = (Ew @ aw[u][:, None, :, None])[..., 0]
-        Eb = (Ew @ bw[u][:, None, :, None])[..., 0]
-        Ea += cross_axis(np.broadcast_to(omega[u][:, None, :], Eb.shape), Eb, axis=-1)
-        local[:, 1 : 1 + k] = Ea @ Jw
+        local = self._local_buf
+        aw_u = acc[u, 3:]
+        local[:, 0] = (acc[u, None, :3] @ Ju[:, :3])[:, 0]
+        bw_u = A[u, 3:, 1]
+        if self._diagonal_basis:
+            # Eʷ_j = r_j r_jᵀ (r_j: column j of R), so Eʷ_j a = r_j (r_j · a)
+            Rt = R.transpose(0, 2, 1)
+            Ea = Rt * (Rt @ aw_u[:, :, None])
+            Eb = Rt * (Rt @ bw_u[:, :, None])  # (B, k=3, 3)
+        else:
+            Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
+            Ea = (Ew @ aw_u[:, None, :, None])[..., 0]  # (B,k,3)
+            Eb = (Ew @ bw_u[:, None, :, None])[..., 0]
+        # + ω × Eʷ Jω ζ, row by row: (Eb [ω]×ᵀ) = −Eb [ω]×
+        Ea -= Eb @ skew_rows(A[u, 3:, 2])
+        local[:, 1 : 1 + k] = Ea @ Ju[:, 3:]
         load_rows = ch.gravity * ch.load_z_jacobians()[self._unc_load_idx]
         local[:, 0] += load_rows[:, 3]
         local[:, 1 + k :] = load_rows[:, :3] - load_rows[:, 3:4]
