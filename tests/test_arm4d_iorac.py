@@ -252,6 +252,7 @@ def test_bad_csv_rows_nan_and_step(tmp_path):
     [
         (["--duration", "-1"], "must be a positive number"),
         (["--fidelity", "exact"], "invalid choice"),
+        (["--c1", "0.01"], "stability condition violated"),
     ],
 )
 def test_bad_options_exit_2(tmp_path, args, message):

@@ -407,6 +407,9 @@ def make_parser(scenario: str):
         p.add_argument("--controllers", default="smc,pd,iorac",
                        help="comma-separated feedback variants to compare (from smc, pd, iorac)")
     p.add_argument("--no-adapt", action="store_true", help="freeze the parameter estimates")
+    p.add_argument("--c1", type=cli.positive_float, default=None,
+                   help="feedback gain c1 (default: 4 without disturbance, 2 with, as in the study; "
+                        "K2 stays 0.25 I, computed with c1 = 2)")
     p.add_argument("--theta0", choices=("zero", "true"), default="zero",
                    help="initial parameter estimates: zero (the study) or the true values")
     return p
@@ -434,6 +437,7 @@ def run_experiment(scenario: str, argv: Sequence[str] | None = None) -> int:
         reference_csv=None if args.reference is None else str(args.reference),
         adapt=not args.no_adapt,
         theta0=args.theta0,
+        c1=args.c1,
     )
     n = sample_count(config.duration, P.TIMESTEP)
     reference = reference_for(config, n)  # validates the CSV before anything is written
