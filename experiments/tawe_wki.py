@@ -50,17 +50,8 @@ from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor
 from iorac_mj.control.iorac import IORACController, IORACGains
 from iorac_mj.errors import UserError
 from iorac_mj.estimation.imu_noise import NOISE_MODELS, ORIGINAL_FROZEN_TIME, ORIGINAL_IDENTIFICATION_OFFSET, ImuNoise
-from iorac_mj.estimation.wki import (
-    CW,
-    DD0,
-    DD1,
-    QUAT0,
-    WkiObserver,
-    WkiSnapshot,
-    write_wrist_kinematics,
-)
+from iorac_mj.estimation.wki import WkiObserver, WkiSnapshot, write_wrist_kinematics
 from iorac_mj.robots import tawe
-from iorac_mj.rotations import quat_to_ypr
 from iorac_mj.sim import ArrayRecorder, ControlOutput, Measurement, Reference, ReferenceSample, sample_count, simulate
 from iorac_mj.trajectories import HarmonicSignal, harmonic_reference, random_harmonic, read_reference_csv
 
