@@ -1,0 +1,56 @@
+"""A joint-space reference-tracking task shared by the domains (robot-agnostic)."""
+
+from __future__ import annotations
+
+import collections
+from typing import Callable
+
+import numpy as np
+from dm_control.suite import base
+from dm_control.utils import rewards
+
+
+class TrackReference(base.Task):
+    """Follow a joint reference drawn anew for every episode.
+
+    Args:
+        make_reference: ``(random_state) -> callable(t) -> (r, rd)``: draws an episode's
+            reference from the task's ``numpy.random.RandomState`` (dm_control's seeded
+            source of randomness) and returns its evaluator.
+        initial_q: ``(random_state) -> q0`` for the episode's initial joint angles.
+        margin: tracking error [rad] (Euclidean norm) at which the reward falls to 0.1.
+        bound: error [rad] below which the reward is 1.
+        random: seed or ``RandomState`` (dm_control convention).
+    """
+
+    def __init__(self, make_reference: Callable, initial_q: Callable, *, margin: float = 0.2,
+                 bound: float = 0.01, random=None):
+        super().__init__(random=random)
+        self._make_reference = make_reference
+        self._initial_q = initial_q
+        self._margin = float(margin)
+        self._bound = float(bound)
+        self._reference = None
+
+    def initialize_episode(self, physics) -> None:
+        self._reference = self._make_reference(self.random)
+        with physics.reset_context():
+            physics.set_joint_angles(self._initial_q(self.random))
+        super().initialize_episode(physics)
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self._reference(t)
+
+    def get_observation(self, physics) -> collections.OrderedDict:
+        r, rd = self.reference(physics.data.time)
+        obs = collections.OrderedDict()
+        obs["joint_angles"] = physics.joint_angles()
+        obs["joint_velocities"] = physics.joint_velocities()
+        obs["reference_angles"] = r
+        obs["reference_velocities"] = rd
+        return obs
+
+    def get_reward(self, physics) -> float:
+        r, _ = self.reference(physics.data.time)
+        error = np.linalg.norm(physics.joint_angles() - r)
+        return float(rewards.tolerance(error, bounds=(0.0, self._bound), margin=self._margin, sigmoid="gaussian"))

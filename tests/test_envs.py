@@ -1,0 +1,65 @@
+"""The dm_control environments: one parameterised test over every (domain, task), as the
+dm_control suite does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dm_env import StepType
+
+from iorac_mj import envs
+
+
+@pytest.mark.parametrize("domain, task", envs.ALL_TASKS)
+def test_environment_runs_and_is_deterministic(domain, task):
+    def rollout(seed):
+        env = envs.load(domain, task, task_kwargs={"random": seed, "time_limit": 0.2})
+        spec = env.action_spec()
+        rng = np.random.default_rng(0)
+        ts = env.reset()
+        assert ts.step_type == StepType.FIRST
+        obs_spec = env.observation_spec()
+        assert set(ts.observation) == set(obs_spec)
+        for name, value in ts.observation.items():
+            assert value.shape == obs_spec[name].shape, name
+        rewards, angles = [], []
+        while not ts.last():
+            action = np.clip(rng.normal(size=spec.shape), spec.minimum, spec.maximum)  # ~1 N m
+            ts = env.step(action)
+            assert 0.0 <= ts.reward <= 1.0
+            rewards.append(ts.reward)
+            angles.append(ts.observation["joint_angles"])
+        assert len(rewards) > 10
+        return np.array(rewards), np.array(angles), ts.observation["reference_angles"]
+
+    r1, q1, ref1 = rollout(3)
+    r2, q2, ref2 = rollout(3)
+    assert np.array_equal(q1, q2) and np.array_equal(r1, r2) and np.array_equal(ref1, ref2)
+    _, _, ref3 = rollout(4)
+    assert not np.array_equal(ref1, ref3)  # another seed, another reference
+
+
+def test_arm4d_physics_is_the_study_plant():
+    """The environment steps the same model as the studies: one env step of 4 ms with zero
+    torque equals two mj_step calls of the Arm4D plant."""
+    import mujoco
+
+    from iorac_mj.robots import arm4d
+
+    env = envs.load("arm4d", "track", task_kwargs={"random": 0})
+    env.reset()
+    q0 = env.physics.joint_angles()
+    env.step(np.zeros(4))
+    model = arm4d.load(scene=True)
+    data = mujoco.MjData(model)
+    data.qpos[:] = q0
+    for _ in range(2):
+        mujoco.mj_step(model, data)
+    assert np.allclose(env.physics.joint_angles(), data.qpos, atol=1e-12)
+
+
+def test_unknown_names():
+    with pytest.raises(ValueError, match="unknown domain"):
+        envs.load("hand", "track")
+    with pytest.raises(ValueError, match="unknown task"):
+        envs.load("arm4d", "juggle")
