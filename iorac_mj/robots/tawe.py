@@ -483,10 +483,6 @@ def fix_wrist_invweight(model: mujoco.MjModel) -> None:
 # ---------------------------------------------------------------------------------------
 # Wrist map: hinges (a1, c1, a2, c2) <-> study coordinates (q_RUD, q_FE, q_SP)
 # ---------------------------------------------------------------------------------------
-_AXES = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
-_ROTS = (rot_z, rot_x, rot_z, rot_x)
-
-
 @dataclass
 class WristMap:
     """The wrist angles and their derivatives at one hinge state.
@@ -506,22 +502,80 @@ class WristMap:
     rotation: np.ndarray
 
 
-def _rot_z_times(a: float, M: np.ndarray) -> np.ndarray:
-    """R_z(a) @ M without building R_z (this runs several times per plant step)."""
-    c, s_ = math.cos(a), math.sin(a)
-    out = M.copy()
-    out[0] = c * M[0] - s_ * M[1]
-    out[1] = s_ * M[0] + c * M[1]
-    return out
+def _wrist_scalars(a1: float, c1: float, a2: float, c2: float, full: bool = False) -> tuple:
+    """The wrist map's building blocks at hinges (a1, c1, a2, c2) [rad], in plain floats
+    (these 3×4 maps run several times per plant step, where numpy's per-call overhead
+    would dominate): ``(psi, phi, theta, sp, cp, st, ct, W, R)`` with the Euler angles,
+    the sines/cosines of φ and θ, the body-frame axis columns ``W`` = (w_0, w_1, w_2, w_3)
+    (each (x, y, z)) and, with ``full``, the rows of R_w (else None).
+
+    ``R_w = R_z(a1) R_x(c1) R_z(a2) R_x(c2)`` is built from the right; the tails
+    ``R_{j+1}···R_4`` give ``w_j = (R_{j+1}···R_4)ᵀ e_j`` (z-axis rows / x-axis rows).
+    """
+    ca1, sa1 = math.cos(a1), math.sin(a1)
+    cc1, sc1 = math.cos(c1), math.sin(c1)
+    ca2, sa2 = math.cos(a2), math.sin(a2)
+    C2, S2 = math.cos(c2), math.sin(c2)
+    # R_z(a2) R_x(c2): rows
+    r34_0 = (ca2, -(sa2 * C2), sa2 * S2)
+    r34_1 = (sa2, ca2 * C2, -(ca2 * S2))
+    # R_x(c1) R_z(a2) R_x(c2): rows 1, 2 (row 0 = r34_0)
+    r234_1 = (cc1 * sa2, cc1 * r34_1[1] - sc1 * S2, cc1 * r34_1[2] - sc1 * C2)
+    r234_2 = (sc1 * sa2, sc1 * r34_1[1] + cc1 * S2, sc1 * r34_1[2] + cc1 * C2)
+    # R_w row 2 = r234_2; R_w[0, 0], R_w[1, 0]
+    R00 = ca1 * ca2 - sa1 * r234_1[0]
+    R10 = sa1 * ca2 + ca1 * r234_1[0]
+    phi = math.atan2(r234_2[1], r234_2[2])
+    theta = -math.asin(max(-1.0, min(1.0, r234_2[0])))
+    psi = math.atan2(R10, R00)
+    st, ct = math.sin(theta), math.cos(theta)
+    if abs(ct) < 1e-9:
+        raise UserError(f"wrist_angles: the supination-pronation angle {theta:.6g} rad is at the Euler singularity")
+    W = (r234_2, r34_0, (0.0, S2, C2), (1.0, 0.0, 0.0))
+    R = None
+    if full:
+        R = (
+            tuple(ca1 * u - sa1 * v for u, v in zip(r34_0, r234_1)),
+            tuple(sa1 * u + ca1 * v for u, v in zip(r34_0, r234_1)),
+            r234_2,
+        )
+    return psi, phi, theta, math.sin(phi), math.cos(phi), st, ct, W, R
 
 
-def _rot_x_times(a: float, M: np.ndarray) -> np.ndarray:
-    """R_x(a) @ M."""
-    c, s_ = math.cos(a), math.sin(a)
-    out = M.copy()
-    out[1] = c * M[1] - s_ * M[2]
-    out[2] = s_ * M[1] + c * M[2]
-    return out
+def _euler_rate_rows(sp: float, cp: float, st: float, ct: float) -> tuple:
+    """Rows of E⁻¹ ordered (ψ̇, φ̇, θ̇) = (RUD, FE, SP) rates from ω_b: the first column
+    is (0, 1, 0), so only columns 2, 3 are returned per row."""
+    tt = st / ct
+    return (sp / ct, cp / ct), (sp * tt, cp * tt), (cp, -sp)
+
+
+def _G_rows(W: tuple, e: tuple) -> tuple:
+    """G = E⁻¹ W as three 4-tuples (rows RUD, FE, SP)."""
+    (e01, e02), (e11, e12), (e21, e22) = e
+    return (
+        tuple(e01 * w[1] + e02 * w[2] for w in W),
+        tuple(w[0] + e11 * w[1] + e12 * w[2] for w in W),
+        tuple(e21 * w[1] + e22 * w[2] for w in W),
+    )
+
+
+def wrist_jacobian(hinges: Sequence[float]) -> list[float]:
+    """G (row-major, 12 floats) at the four wrist hinges [rad] (see :func:`wrist_angles`);
+    the plant's per-step damping refresh needs only this."""
+    a1, c1, a2, c2 = hinges
+    _, _, _, sp, cp, st, ct, W, _ = _wrist_scalars(a1, c1, a2, c2)
+    g0, g1, g2 = _G_rows(W, _euler_rate_rows(sp, cp, st, ct))
+    return [*g0, *g1, *g2]
+
+
+def wrist_angles_and_rates(hinges: Sequence[float], hinge_rates: Sequence[float]) -> tuple[float, ...]:
+    """(q_RUD, q_FE, q_SP, q̇_RUD, q̇_FE, q̇_SP) [rad, rad/s] at the given hinge angles
+    and rates (the measurement's share of :func:`wrist_angles`)."""
+    a1, c1, a2, c2 = hinges
+    psi, phi, theta, sp, cp, st, ct, W, _ = _wrist_scalars(a1, c1, a2, c2)
+    G = _G_rows(W, _euler_rate_rows(sp, cp, st, ct))
+    t0, t1, t2, t3 = hinge_rates
+    return (psi, phi, theta) + tuple(g[0] * t0 + g[1] * t1 + g[2] * t2 + g[3] * t3 for g in G)
 
 
 def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
@@ -532,56 +586,78 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     ``ω_b = Σ_j w_j θ̇_j``, ``w_j = (R_{j+1}···R_4)ᵀ e_j``; the z-y-x Euler rates are
     ``E⁻¹(φ, θ) ω_b`` (spec §11), so ``G = P E⁻¹ W`` (P reorders to RUD, FE, SP).
     ``ẇ_j = −Ω_j × w_j`` with ``Ω_j = Σ_{k>j} w_k θ̇_k``, and ``Ė⁻¹`` follows from φ̇, θ̇.
-    ``G_dot`` and ``rates`` are zero when ``hinge_rates`` is None.
+    ``G_dot`` and ``rates`` are zero when ``hinge_rates`` is None. (Evaluated in plain
+    floats: see :func:`_wrist_scalars`.)
     """
     a1, c1, a2, c2 = (float(x) for x in hinges)
-    r4 = rot_x(c2)
-    r34 = _rot_z_times(a2, r4)
-    r234 = _rot_x_times(c1, r34)
-    R = _rot_z_times(a1, r234)
-    # w_j = (R_{j+1}..R_4)^T e_j: z-axis rows / x-axis rows of the tails
-    W = np.empty((3, 4))
-    W[:, 3] = (1.0, 0.0, 0.0)
-    W[:, 2] = r4[2]  # (R_x(c2))^T e_z = third row of R_x(c2)
-    W[:, 1] = r34[0]
-    W[:, 0] = r234[2]
-    phi = math.atan2(R[2, 1], R[2, 2])
-    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
-    psi = math.atan2(R[1, 0], R[0, 0])
-    sp, cp = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    if abs(ct) < 1e-9:
-        raise UserError(f"wrist_angles: the supination-pronation angle {theta:.6g} rad is at the Euler singularity")
-    tt = st / ct
-    # rows ordered (ψ̇, φ̇, θ̇) = (RUD, FE, SP) rates from ω_b
-    Einv = np.array([[0.0, sp / ct, cp / ct], [1.0, sp * tt, cp * tt], [0.0, cp, -sp]])
-    G = Einv @ W
+    psi, phi, theta, sp, cp, st, ct, W, R = _wrist_scalars(a1, c1, a2, c2, full=True)
+    e = _euler_rate_rows(sp, cp, st, ct)
+    Grows = _G_rows(W, e)
+    G = np.array(Grows)
     angles = np.array([psi, phi, theta])
+    rotation = np.array(R)
     if hinge_rates is None:
-        return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=R)
-    thd = np.asarray(hinge_rates, float)
-    rates = G @ thd
+        return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=rotation)
+    thd = [float(x) for x in hinge_rates]
+    rates = [sum(g[j] * thd[j] for j in range(4)) for g in Grows]
     phid, thetad = rates[1], rates[2]
-    # Ω_j = Σ_{k>j} w_k θ̇_k (reverse cumulative sum, shifted), ẇ_j = −Ω_j × w_j
-    contrib = W * thd
-    Omega = np.zeros((3, 4))
-    Omega[:, 2] = contrib[:, 3]
-    Omega[:, 1] = Omega[:, 2] + contrib[:, 2]
-    Omega[:, 0] = Omega[:, 1] + contrib[:, 1]
-    W_dot = np.empty((3, 4))
-    W_dot[0] = Omega[2] * W[1] - Omega[1] * W[2]
-    W_dot[1] = Omega[0] * W[2] - Omega[2] * W[0]
-    W_dot[2] = Omega[1] * W[0] - Omega[0] * W[1]
+    # Ω_j = Σ_{k>j} w_k θ̇_k, ẇ_j = w_j × Ω_j (= −Ω_j × w_j)
+    Wd = []
+    ox = oy = oz = 0.0
+    for j in (3, 2, 1, 0):
+        x, y, z = W[j]
+        Wd.append((y * oz - z * oy, z * ox - x * oz, x * oy - y * ox))
+        t = thd[j]
+        ox, oy, oz = ox + x * t, oy + y * t, oz + z * t
+    Wd.reverse()
     c2_ = ct * ct
-    Einv_dot = np.array(
+    ed = (
+        (cp * phid / ct + sp * st * thetad / c2_, -sp * phid / ct + cp * st * thetad / c2_),
+        (cp * (st / ct) * phid + sp * thetad / c2_, -sp * (st / ct) * phid + cp * thetad / c2_),
+        (-sp * phid, -cp * phid),
+    )
+    # Ė⁻¹ W + E⁻¹ Ẇ (E⁻¹'s first column is constant, so Ė⁻¹'s is zero)
+    G_dot = np.array(
         [
-            [0.0, cp * phid / ct + sp * st * thetad / c2_, -sp * phid / ct + cp * st * thetad / c2_],
-            [0.0, cp * tt * phid + sp * thetad / c2_, -sp * tt * phid + cp * thetad / c2_],
-            [0.0, -sp * phid, -cp * phid],
+            [d1 * w[1] + d2 * w[2] + (wd[0] if i == 1 else 0.0) + e1 * wd[1] + e2 * wd[2]
+             for w, wd in zip(W, Wd)]
+            for i, ((d1, d2), (e1, e2)) in enumerate(zip(ed, e))
         ]
     )
-    G_dot = Einv_dot @ W + Einv @ W_dot
-    return WristMap(angles=angles, rates=rates, G=G, G_dot=G_dot, rotation=R)
+    return WristMap(angles=angles, rates=np.array(rates), G=G, G_dot=G_dot, rotation=rotation)
+
+
+def _split_map(a: float, c: float) -> tuple[float, float, tuple[float, float, float, float]]:
+    """(q_RUD, q_FE) at the split hinges (a, c, a, c) and the 2×2 Jacobian
+    ∂(q_RUD, q_FE)/∂(a, c) as (j00, j01, j10, j11): the columns of G's first two rows
+    summed over the two identical joints."""
+    psi, phi, _, sp, cp, st, ct, W, _ = _wrist_scalars(a, c, a, c)
+    g0, g1, _ = _G_rows(W, _euler_rate_rows(sp, cp, st, ct))
+    return psi, phi, (g0[0] + g0[2], g0[1] + g0[3], g1[0] + g1[2], g1[1] + g1[3])
+
+
+def _split_newton(
+    rud: float, fe: float, tol: float, max_iter: int, start: tuple[float, float] | None
+) -> tuple[float, float, tuple[float, float, float, float]]:
+    """Newton of :func:`split_wrist_rotation`; also returns the 2×2 Jacobian at the
+    returned split (for the hinge rates)."""
+    a, c = (0.5 * rud, 0.5 * fe) if start is None else (float(start[0]), float(start[1]))
+    e0 = e1 = math.inf
+    for _ in range(max_iter):
+        psi, phi, jac = _split_map(a, c)
+        e0, e1 = psi - rud, phi - fe
+        if max(abs(e0), abs(e1)) < tol:
+            return a, c, jac
+        j00, j01, j10, j11 = jac
+        det = j00 * j11 - j01 * j10
+        if det == 0.0 or not math.isfinite(det):
+            break
+        a -= (j11 * e0 - j01 * e1) / det
+        c -= (j00 * e1 - j10 * e0) / det
+    raise UserError(
+        f"set_wrist_state: no two-joint wrist split gives q_RUD = {rud:.6g}, q_FE = {fe:.6g} rad "
+        f"(Newton did not converge; residual {max(abs(e0), abs(e1)):.3g} rad)"
+    )
 
 
 def split_wrist_rotation(
@@ -593,19 +669,8 @@ def split_wrist_rotation(
     Raises:
         UserError: no such split exists near the start (the wrist angles are out of range).
     """
-    x = np.array([0.5 * rud, 0.5 * fe] if start is None else start, dtype=float)
-    target = np.array([rud, fe])
-    for _ in range(max_iter):
-        wm = wrist_angles([x[0], x[1], x[0], x[1]])
-        err = wm.angles[:2] - target
-        if np.max(np.abs(err)) < tol:
-            return float(x[0]), float(x[1])
-        Jp = np.column_stack([wm.G[:2, 0] + wm.G[:2, 2], wm.G[:2, 1] + wm.G[:2, 3]])
-        x = x - np.linalg.solve(Jp, err)
-    raise UserError(
-        f"set_wrist_state: no two-joint wrist split gives q_RUD = {rud:.6g}, q_FE = {fe:.6g} rad "
-        f"(Newton did not converge; residual {np.max(np.abs(err)):.3g} rad)"
-    )
+    a, c, _ = _split_newton(float(rud), float(fe), tol, max_iter, start)
+    return a, c
 
 
 class WristPreservedCoordinates:
@@ -838,6 +903,15 @@ def reduced_model(
     return reduced
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as an equivalent slice when it is a contiguous ascending run (indexing
+    with it then gives views), else unchanged."""
+    index = np.asarray(index)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
+
+
 # ---------------------------------------------------------------------------------------
 # Plant wrapper (iorac_mj.sim.Plant protocol)
 # ---------------------------------------------------------------------------------------
@@ -891,6 +965,14 @@ class TawePlant:
         for t in RATE_TENDONS:
             if m.tendon_num[m.tendon(t).id] != 4:
                 raise ConfigError(f"tendon {t!r} must list the four wrist hinges")
+        # wrap_prm entries of G's 12 coefficients (row-major), written in one assignment
+        self._wrap_index = np.array([adr + k for adr in self._wrap for k in range(4)])
+        # the wrist hinges as slices where they are contiguous (views, no fancy-index copies)
+        self._wrist_qs = _as_slice(self._wrist_q)
+        self._wrist_vs = _as_slice(self._wrist_v)
+        self._exo_qs = _as_slice(self._exo_q)
+        self._exo_vs = _as_slice(self._exo_v)
+        self._half_h = 0.5 * m.opt.timestep
         self.initial = tuple(float(x) for x in initial)
         if len(self.initial) != 2:
             raise ConfigError(f"TawePlant.initial must be (q_RUD, q_FE), got {initial}")
@@ -904,14 +986,19 @@ class TawePlant:
         the map used."""
         if midpoint:
             d = self.data
-            theta = d.qpos[self._wrist_q] + 0.5 * self.model.opt.timestep * d.qvel[self._wrist_v]
+            theta = d.qpos[self._wrist_qs] + self._half_h * d.qvel[self._wrist_vs]
             wm = wrist_angles(theta)
         else:
             wm = self._pc.wrist(self.data)
-        prm = self.model.wrap_prm
-        for row, adr in zip(wm.G, self._wrap):
-            prm[adr : adr + 4] = row
+        self.model.wrap_prm[self._wrap_index] = wm.G.ravel()
         return wm
+
+    def _refresh_midpoint_damping(self) -> None:
+        """:meth:`refresh_damping` (``midpoint=True``) without building the map (the
+        per-step hot path; same coefficients)."""
+        d = self.data
+        theta = (d.qpos[self._wrist_qs] + self._half_h * d.qvel[self._wrist_vs]).tolist()
+        self.model.wrap_prm[self._wrap_index] = wrist_jacobian(theta)
 
     def set_state(self, rud: float, fe: float, rud_dot: float = 0.0, fe_dot: float = 0.0,
                   exo_guess: Sequence[float] | None = None) -> None:
@@ -957,9 +1044,13 @@ class TawePlant:
 
     def measure(self, t: float) -> Measurement:
         d = self.data
-        wm = self._pc.wrist(d)
-        q = np.concatenate([wm.angles, d.qpos[self._exo_q]])
-        qd = np.concatenate([wm.rates, d.qvel[self._exo_v]])
+        w = wrist_angles_and_rates(d.qpos[self._wrist_qs].tolist(), d.qvel[self._wrist_vs].tolist())
+        q = np.empty(9)
+        qd = np.empty(9)
+        q[:3] = w[:3]
+        qd[:3] = w[3:]
+        q[3:] = d.qpos[self._exo_qs]
+        qd[3:] = d.qvel[self._exo_vs]
         return Measurement(t=t, q=q, qd=qd, sensors=d.sensordata.copy())
 
     def apply(self, u: np.ndarray) -> None:
@@ -973,7 +1064,7 @@ class TawePlant:
         # G held over the step at the predicted midpoint pose: second-order accurate in h
         # (holding the start-of-step G gives ~1e-7 rad drift in 5 s against per-stage
         # exact damping; the midpoint ~1e-9, the size of the RK4 error itself)
-        self.refresh_damping(midpoint=True)
+        self._refresh_midpoint_damping()
         mujoco.mj_step(self.model, self.data)
 
 
@@ -1043,18 +1134,20 @@ class TaweIORACModel:
         # warm start: the previous split moved on by the previous hinge rates over the
         # control period (Newton then needs ~2 steps)
         a0, c0 = self._split
-        a, c = split_wrist_rotation(float(q[0]), float(q[1]), tol=1e-12,
-                                    start=(a0 + self._dt * self._split_rate[0], c0 + self._dt * self._split_rate[1]))
+        a, c, (j00, j01, j10, j11) = _split_newton(
+            float(q[0]), float(q[1]), 1e-12, 50,
+            (a0 + self._dt * self._split_rate[0], c0 + self._dt * self._split_rate[1]))
         self._split = (a, c)
         qpos = np.zeros(self.model.nq)
         qvel = np.zeros(self.model.nv)
         qpos[self._pc.qpos] = (a, c, a, c)
         qpos[self._exo_q] = q[3:9]
-        G = wrist_angles(qpos[self._pc.qpos]).G
-        # hinge rates on the split manifold (ȧ, ċ, ȧ, ċ) giving (q̇_RUD, q̇_FE)
-        Gp = np.column_stack([G[:2, 0] + G[:2, 2], G[:2, 1] + G[:2, 3]])
-        ad, cd = np.linalg.solve(Gp, qd[:2])
-        self._split_rate = (float(ad), float(cd))
+        # hinge rates on the split manifold (ȧ, ċ, ȧ, ċ) giving (q̇_RUD, q̇_FE): the 2×2
+        # Jacobian of the split at the returned (a, c) comes with Newton's last iterate
+        r0, r1 = float(qd[0]), float(qd[1])
+        det = j00 * j11 - j01 * j10
+        ad, cd = (j11 * r0 - j01 * r1) / det, (j00 * r1 - j10 * r0) / det
+        self._split_rate = (ad, cd)
         qvel[self._pc.dofs] = (ad, cd, ad, cd)
         qvel[self._exo_v] = qd[3:9]
         return qpos, qvel
