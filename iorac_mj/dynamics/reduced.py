@@ -314,6 +314,8 @@ class ReducedChainModel:
         self.factorization = factorization
         self.parameter_names = tuple(full.parameter_names)
         self.terms: ReducedDynamics | None = None
+        self._prepared = False  # prepare() ran: J_c is current, the terms may still be pending
+        self._Jc = self._Jc_dot = None
 
     @property
     def data(self) -> mujoco.MjData:
@@ -324,11 +326,43 @@ class ReducedChainModel:
 
     def update(self, qpos: np.ndarray, qvel: np.ndarray) -> ReducedDynamics:
         """Evaluate every reduced term at the full state (qpos, qvel) (on the manifold)."""
+        self.prepare(qpos, qvel)
+        return self._finish()
+
+    def prepare(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluate the kinematics, the full model's Jacobians and (J_c, J̇_c) at (qpos, qvel),
+        and leave M̄, C̄, h̄ and the input matrices to the first call that needs them
+        (:meth:`control_terms` does not). Returns (J_c, J̇_c)."""
         self.full.update(qpos, qvel)
         data = self.data
         if self.full.chain.jdot_mode != "exact":
             mujoco.mj_comVel(self.chain.model, data)
-        Jc, Jc_dot = self.chain.rate_map(data, with_dot=True)
+        self._Jc, self._Jc_dot = self.chain.rate_map(data, with_dot=True)
+        self.terms = None
+        self._prepared = True
+        return self._Jc, self._Jc_dot
+
+    def control_terms(self, zeta: np.ndarray, zeta_dot: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(compensation(ζ, ζ̇), regressor(ζ, ζ̇), ξᵀ M̄ ξ)`` at the prepared state in one
+        pass of the full model (:meth:`AdaptiveChainModel.control_terms`) at the lifted
+        arguments ``J_c ζ``, ``J_c ζ̇ + J̇_c ζ``, ``J_c ξ``, projected with ``J_cᵀ``: the
+        same values as the three reduced methods (``J_cᵀ (M(J_c ζ̇ + J̇_c ζ) + C J_c ζ) =
+        M̄ ζ̇ + C̄ ζ``), without forming M, C or the reduced matrices."""
+        if not self._prepared:
+            raise RuntimeError("ReducedChainModel: call update() or prepare() first")
+        Jc, Jc_dot = self._Jc, self._Jc_dot
+        if getattr(self.full, "factorization", None) != self.factorization or not hasattr(self.full, "control_terms"):
+            t = self._require()
+            return self.compensation(zeta, zeta_dot), self.regressor(zeta, zeta_dot), float(xi @ t.M @ xi)
+        force, phi, xMx = self.full.control_terms(Jc @ zeta, Jc @ zeta_dot + Jc_dot @ zeta, Jc @ xi)
+        if self.extra_force is not None:
+            force = force - self.extra_force(self.data)
+        return Jc.T @ force, phi @ Jc, xMx
+
+    def _finish(self) -> ReducedDynamics:
+        """The reduced terms at the prepared state."""
+        data = self.data
+        Jc, Jc_dot = self._Jc, self._Jc_dot
         dyn = self.full.chain
         Q = dyn.gravity_force() + dyn.damping_force()
         if self.extra_force is not None:
@@ -339,7 +373,9 @@ class ReducedChainModel:
 
     def _require(self) -> ReducedDynamics:
         if self.terms is None:
-            raise RuntimeError("ReducedChainModel: call update() first")
+            if not self._prepared:
+                raise RuntimeError("ReducedChainModel: call update() first")
+            self._finish()
         return self.terms
 
     def mass_matrix(self) -> np.ndarray:

@@ -890,10 +890,12 @@ def reduced_model(
     chain = closed_chain(model)
     pc = chain.preserved
     b_hand, b_exo, g = params.b_hand, params.b_exo, params.g
+    # no damping (the controller sets): no extra force rather than adding zeros every tick
+    damping = None if b_hand == 0.0 and b_exo == 0.0 else (lambda data: wrist_damping_force(model, data, b_hand, b_exo, pc))
     reduced = ReducedChainModel(
         chain,
         full,
-        extra_force=lambda data: wrist_damping_force(model, data, b_hand, b_exo, pc),
+        extra_force=damping,
         input_matrices=lambda data: input_matrices(model, data, g),
         factorization=factorization,
     )
@@ -1119,6 +1121,8 @@ class TaweIORACModel:
         self.b_hat = np.zeros(9)
         self.qd = np.zeros(9)
         self.Jc_study = np.zeros((9, 2))
+        self.B = np.zeros((2, 2))
+        self._tawe_dofs = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("w1", "w2")])
         self.qpos = np.zeros(m.nq)
         self.qvel = np.zeros(m.nv)
 
@@ -1158,9 +1162,17 @@ class TaweIORACModel:
         if q.shape != (9,) or qd.shape != (9,):
             raise ValueError(f"TaweIORACModel.observe: expected the study's 9 coordinates, got {q.shape}, {qd.shape}")
         self.qpos, self.qvel = self.state_from_measurement(q, qd)
-        terms = self.reduced.update(self.qpos, self.qvel)
-        S, _, _ = study_jacobian(self.model, self.reduced.data, self.reduced.chain.preserved)
-        self.Jc_study = S @ terms.Jc
+        # J_c now; M̄, C̄, h̄ and the input matrices only when asked for (control_terms,
+        # the hot path, needs none of them)
+        Jc, _ = self.reduced.prepare(self.qpos, self.qvel)
+        pc = self.reduced.chain.preserved
+        G = pc.wrist(self.reduced.data).G  # cached by the rate map at this state
+        # J_c in study coordinates: rows (q_RUD, q_FE, q_SP) = G J_c[wrist], then the exo rows
+        Jc_study = np.empty((9, Jc.shape[1]))
+        Jc_study[:3] = G @ Jc[pc.dofs]
+        Jc_study[3:] = Jc[pc.exo_dofs]
+        self.Jc_study = Jc_study
+        self.B = Jc[self._tawe_dofs].T  # = J_cᵀ B_full (B_full selects the w1, w2 hinges)
         self.qd = qd.copy()
         return q[:2].copy(), qd[:2].copy()
 
@@ -1174,8 +1186,19 @@ class TaweIORACModel:
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         return np.vstack([self.reduced.regressor(zeta, zeta_dot), self.qd[:, None] * self.Jc_study])
 
+    def control_terms(self, zeta: np.ndarray, zeta_dot: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(compensation, regressor, ξᵀ M̄ ξ)`` in one pass (the IO-RAC controller's hot
+        path; same values as the separate methods, see
+        :meth:`~iorac_mj.dynamics.reduced.ReducedChainModel.control_terms`)."""
+        force, phi, xMx = self.reduced.control_terms(zeta, zeta_dot, xi)
+        Jc_study, qd = self.Jc_study, self.qd
+        out = np.empty((phi.shape[0] + 9, phi.shape[1]))
+        out[: phi.shape[0]] = phi
+        out[phi.shape[0] :] = qd[:, None] * Jc_study
+        return force + Jc_study.T @ (self.b_hat * qd), out, xMx
+
     def input_matrix(self) -> np.ndarray:
-        return self.terms.inputs["tawe"]
+        return self.B
 
     def mass_matrix(self) -> np.ndarray:
         return self.terms.M
