@@ -439,13 +439,17 @@ def figures(config: WkiConfig, ident: RunResult, results: Sequence[RunResult], o
         from scipy.signal import welch
 
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-        for name, style in (("tremor_passive", "-"), ("tremor_active", "-")):
+        top = np.zeros(2)
+        for name in ("tremor_passive", "tremor_active"):
             a = by_name[name].arrays
             err = a["q"][:, :2] - a["ref"]
             f, psd = welch(err, fs=1.0 / TIMESTEP, nperseg=min(4096, len(err)), axis=0)
+            shown = f <= 10.0
+            top = np.maximum(top, psd[shown].max(axis=0))
             for i, ax in enumerate(axes):
-                ax.semilogy(f, psd[:, i], style, lw=0.8, label=name)
+                ax.semilogy(f[shown], psd[shown, i], lw=0.8, label=name)
         for i, ax in enumerate(axes):
+            ax.set_ylim(top[i] * 1e-7, top[i] * 3)
             ax.axvspan(*TREMOR_BAND_HZ, color="0.9")
             ax.set_xlim(0, 10)
             ax.set_xlabel("f [Hz]")
