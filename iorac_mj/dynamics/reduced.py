@@ -49,7 +49,9 @@ class PreservedCoordinates(Protocol):
         """q_p (n,) at ``data.qpos``."""
 
     def jacobian(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """(G_p, Ġ_p), both (n, nv): ∂q_p/∂qpos and its time derivative along ``data.qvel``."""
+        """(G_p, Ġ_p), both (n, nv): ∂q_p/∂qpos and its time derivative along ``data.qvel``.
+        (An implementation may also offer ``jacobian_into(data, G_out, G_dot_out)`` writing
+        the same into given (n, nv) arrays; the rate map then uses it.)"""
 
 
 @dataclass
@@ -112,6 +114,22 @@ class ClosedChain:
         nv = model.nv
         self._jp1, self._jr1 = np.zeros((3, nv)), np.zeros((3, nv))
         self._jp2, self._jr2 = np.zeros((3, nv)), np.zeros((3, nv))
+        # rate-map work matrices A = [J; G_p] and Ȧ = [J̇; Ġ_p]: the weld and preserved rows
+        # are rewritten on every call; linear joint equalities (q1 = c0 + c1 q2) have
+        # constant rows, written here once (their derivative rows stay zero)
+        self._A = np.zeros((nv, nv))
+        self._A_dot = np.zeros((nv, nv))
+        self._welds_fast = [(int(s1), int(s2), int(model.site_bodyid[s1]), int(model.site_bodyid[s2]))
+                            for _, s1, s2 in self._welds]
+        self._joints_nonlinear: list[tuple[int, int, int, np.ndarray]] = []
+        r = 6 * len(self._welds)
+        for _, d1, d2, poly in self._joints:
+            if np.any(poly[2:] != 0.0):
+                self._joints_nonlinear.append((r, d1, d2, poly))
+            else:
+                self._A[r, d1] += 1.0
+                self._A[r, d2] -= poly[1]
+            r += 1
 
     # ----------------------------------------------------------------- constraint rows
     def rows(self, data: mujoco.MjData, with_dot: bool = False) -> ConstraintRows:
@@ -170,15 +188,51 @@ class ClosedChain:
     def rate_map(self, data: mujoco.MjData, with_dot: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(J_c, J̇_c), both (nv, n_p), at ``data`` (kinematics must be current, see
         :meth:`evaluate`); J̇_c is along ``data.qvel`` (zeros when not ``with_dot``)."""
-        rows = self.rows(data, with_dot)
-        G, G_dot = self.preserved.jacobian(data)
+        A, A_dot = self._fill_rate_rows(data, with_dot)
         n_c = self.n_constraints
-        A_inv = np.linalg.inv(np.vstack([rows.jacobian, G]))  # one factorisation for both maps
+        A_inv = np.linalg.inv(A)  # one factorisation for both maps
         Jc = A_inv[:, n_c:]
         if not with_dot:
             return Jc, np.zeros_like(Jc)
-        Jc_dot = -A_inv @ (np.vstack([rows.jacobian_dot, G_dot]) @ Jc)
+        Jc_dot = -A_inv @ (A_dot @ Jc)
         return Jc, Jc_dot
+
+    def _fill_rate_rows(self, data: mujoco.MjData, with_dot: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``[J; G_p]`` and (``with_dot``) ``[J̇; Ġ_p]`` in the work matrices: the same rows
+        as :meth:`rows` and ``preserved.jacobian`` without the residuals and labels."""
+        m = self.model
+        A, A_dot = self._A, self._A_dot
+        jp1, jr1, jp2, jr2 = self._jp1, self._jr1, self._jp2, self._jr2
+        r = 0
+        for s1, s2, b1, b2 in self._welds_fast:
+            mujoco.mj_jacSite(m, data, jp1, jr1, s1)
+            mujoco.mj_jacSite(m, data, jp2, jr2, s2)
+            np.subtract(jp1, jp2, out=A[r : r + 3])
+            np.subtract(jr1, jr2, out=A[r + 3 : r + 6])
+            if with_dot:
+                mujoco.mj_jacDot(m, data, jp1, jr1, data.site_xpos[s1], b1)
+                mujoco.mj_jacDot(m, data, jp2, jr2, data.site_xpos[s2], b2)
+                np.subtract(jp1, jp2, out=A_dot[r : r + 3])
+                np.subtract(jr1, jr2, out=A_dot[r + 3 : r + 6])
+            r += 6
+        for row, d1, d2, poly in self._joints_nonlinear:
+            x = data.qpos[d2]
+            slope = poly[1] + x * (2 * poly[2] + x * (3 * poly[3] + x * 4 * poly[4]))
+            curvature = 2 * poly[2] + x * (6 * poly[3] + x * 12 * poly[4])
+            A[row] = 0.0
+            A[row, d1] += 1.0
+            A[row, d2] -= slope
+            A_dot[row] = 0.0
+            A_dot[row, d2] -= curvature * data.qvel[d2]
+        n_c = self.n_constraints
+        fill = getattr(self.preserved, "jacobian_into", None)
+        if fill is not None:
+            fill(data, A[n_c:], A_dot[n_c:])
+        else:
+            G, G_dot = self.preserved.jacobian(data)
+            A[n_c:] = G
+            A_dot[n_c:] = G_dot
+        return A, A_dot
 
     # ------------------------------------------------------------- manifold placement
     def place(

@@ -598,30 +598,33 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     rotation = np.array(R)
     if hinge_rates is None:
         return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=rotation)
-    thd = [float(x) for x in hinge_rates]
-    rates = [sum(g[j] * thd[j] for j in range(4)) for g in Grows]
-    phid, thetad = rates[1], rates[2]
-    # Ω_j = Σ_{k>j} w_k θ̇_k, ẇ_j = w_j × Ω_j (= −Ω_j × w_j)
-    Wd = []
-    ox = oy = oz = 0.0
-    for j in (3, 2, 1, 0):
-        x, y, z = W[j]
-        Wd.append((y * oz - z * oy, z * ox - x * oz, x * oy - y * ox))
-        t = thd[j]
-        ox, oy, oz = ox + x * t, oy + y * t, oz + z * t
-    Wd.reverse()
+    t0, t1, t2, t3 = (float(x) for x in hinge_rates)
+    g0, g1, g2 = Grows
+    phid = g1[0] * t0 + g1[1] * t1 + g1[2] * t2 + g1[3] * t3
+    thetad = g2[0] * t0 + g2[1] * t1 + g2[2] * t2 + g2[3] * t3
+    rates = (g0[0] * t0 + g0[1] * t1 + g0[2] * t2 + g0[3] * t3, phid, thetad)
+    # Ω_j = Σ_{k>j} w_k θ̇_k, ẇ_j = w_j × Ω_j (= −Ω_j × w_j); Ω_3 = 0, so ẇ_3 = 0
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2), _ = W
+    ox, oy, oz = t3, 0.0, 0.0  # w_3 θ̇_3 with w_3 = e_x
+    Wd2 = (y2 * oz - z2 * oy, z2 * ox - x2 * oz, x2 * oy - y2 * ox)
+    ox, oy, oz = ox + x2 * t2, oy + y2 * t2, oz + z2 * t2
+    Wd1 = (y1 * oz - z1 * oy, z1 * ox - x1 * oz, x1 * oy - y1 * ox)
+    ox, oy, oz = ox + x1 * t1, oy + y1 * t1, oz + z1 * t1
+    Wd0 = (y0 * oz - z0 * oy, z0 * ox - x0 * oz, x0 * oy - y0 * ox)
+    Wd = (Wd0, Wd1, Wd2, (0.0, 0.0, 0.0))
     c2_ = ct * ct
-    ed = (
-        (cp * phid / ct + sp * st * thetad / c2_, -sp * phid / ct + cp * st * thetad / c2_),
-        (cp * (st / ct) * phid + sp * thetad / c2_, -sp * (st / ct) * phid + cp * thetad / c2_),
-        (-sp * phid, -cp * phid),
-    )
-    # Ė⁻¹ W + E⁻¹ Ẇ (E⁻¹'s first column is constant, so Ė⁻¹'s is zero)
+    tt = st / ct
+    # Ė⁻¹ (its first column is zero: E⁻¹'s first column is constant)
+    d01, d02 = cp * phid / ct + sp * st * thetad / c2_, -sp * phid / ct + cp * st * thetad / c2_
+    d11, d12 = cp * tt * phid + sp * thetad / c2_, -sp * tt * phid + cp * thetad / c2_
+    d21, d22 = -sp * phid, -cp * phid
+    (e01, e02), (e11, e12), (e21, e22) = e
+    # Ġ = Ė⁻¹ W + E⁻¹ Ẇ
     G_dot = np.array(
         [
-            [d1 * w[1] + d2 * w[2] + (wd[0] if i == 1 else 0.0) + e1 * wd[1] + e2 * wd[2]
-             for w, wd in zip(W, Wd)]
-            for i, ((d1, d2), (e1, e2)) in enumerate(zip(ed, e))
+            [d01 * w[1] + d02 * w[2] + (e01 * v[1] + e02 * v[2]) for w, v in zip(W, Wd)],
+            [d11 * w[1] + d12 * w[2] + (v[0] + e11 * v[1] + e12 * v[2]) for w, v in zip(W, Wd)],
+            [d21 * w[1] + d22 * w[2] + (e21 * v[1] + e22 * v[2]) for w, v in zip(W, Wd)],
         ]
     )
     return WristMap(angles=angles, rates=np.array(rates), G=G, G_dot=G_dot, rotation=rotation)
@@ -673,6 +676,15 @@ def split_wrist_rotation(
     return a, c
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as an equivalent slice when it is a contiguous ascending run (indexing
+    with it then gives views), else unchanged."""
+    index = np.asarray(index)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
+
+
 class WristPreservedCoordinates:
     """Preserved coordinates (q_RUD, q_FE) of the TAWE chain for
     :class:`iorac_mj.dynamics.reduced.ClosedChain`."""
@@ -685,15 +697,19 @@ class WristPreservedCoordinates:
         self.exo_dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in EXO_JOINTS])
         self.exo_qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in EXO_JOINTS])
         self.nv = model.nv
+        self._qpos_index = _as_slice(self.qpos)
+        self._dofs_index = _as_slice(self.dofs)
         self._key: tuple | None = None
         self._map: WristMap | None = None
 
     def wrist(self, data: mujoco.MjData) -> WristMap:
         """Wrist map at ``data`` (cached: the same state is asked for several times per
         evaluation)."""
-        key = (data.qpos[self.qpos].tobytes(), data.qvel[self.dofs].tobytes())
+        th = data.qpos[self._qpos_index].tolist()
+        thd = data.qvel[self._dofs_index].tolist()
+        key = (*th, *thd)
         if key != self._key:
-            self._map = wrist_angles(data.qpos[self.qpos], data.qvel[self.dofs])
+            self._map = wrist_angles(th, thd)
             self._key = key
         return self._map
 
@@ -701,12 +717,18 @@ class WristPreservedCoordinates:
         return self.wrist(data).angles[:2]
 
     def jacobian(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        wm = self.wrist(data)
         G = np.zeros((2, self.nv))
         G_dot = np.zeros((2, self.nv))
-        G[:, self.dofs] = wm.G[:2]
-        G_dot[:, self.dofs] = wm.G_dot[:2]
+        self.jacobian_into(data, G, G_dot)
         return G, G_dot
+
+    def jacobian_into(self, data: mujoco.MjData, G: np.ndarray, G_dot: np.ndarray) -> None:
+        """:meth:`jacobian` written into the given (2, nv) arrays."""
+        wm = self.wrist(data)
+        G.fill(0.0)
+        G_dot.fill(0.0)
+        G[:, self._dofs_index] = wm.G[:2]
+        G_dot[:, self._dofs_index] = wm.G_dot[:2]
 
 
 def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
@@ -903,15 +925,6 @@ def reduced_model(
     theta[:7] = params.uncertain
     reduced.set_parameters(theta)
     return reduced
-
-
-def _as_slice(index: np.ndarray) -> slice | np.ndarray:
-    """``index`` as an equivalent slice when it is a contiguous ascending run (indexing
-    with it then gives views), else unchanged."""
-    index = np.asarray(index)
-    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
-        return slice(int(index[0]), int(index[0]) + index.size)
-    return index
 
 
 # ---------------------------------------------------------------------------------------
