@@ -21,7 +21,9 @@ Options that change numerics: ``--noise-model`` (advancing: the noise keeps evol
 original: frozen at its last table sample during the 120-s runs, spec §14.2), ``--bmflc``
 (study: ``sin(ω_i t), cos(ω_i t)``; original: time-free constants, spec §14.1),
 ``--bmflc-update`` (phi: ``p̂₃ −= Δt Γ3 Φ ξ`` as the original; mapped: ``Φ B_hᵀ ξ``,
-consistent with the ``B_h Φᵀ p̂₃`` term of the law), ``--gamma3``, ``--no-noise``.
+consistent with the ``B_h Φᵀ p̂₃`` term of the law), ``--gamma3``, ``--bmflc-frequencies``
+(16 in the study: a 1/3-Hz grid that misses the tremor's 3.5, 4.5 and 5.5 Hz components),
+``--no-noise``.
 
 The wrist-model coefficient c_w of the EKF is estimated and logged; the controller's own
 MuJoCo model keeps its native two-joint wrist (joint equalities), so the c_w-dependent
@@ -83,6 +85,7 @@ class WkiConfig:
     bmflc: str = "study"
     bmflc_update: str = "phi"
     gamma3: float = 10.0
+    bmflc_frequencies: int = 16
     cases: tuple[str, ...] = CASES
     reference_csv: str | None = None
 
@@ -324,7 +327,9 @@ def run_case(config: WkiConfig, signals: Signals, plant: tawe.TawePlant, snapsho
     ref = Reference(base.t, base.r, base.rd, base.rdd, disturbance)
     observer = LoggingObserver(plant.model, noise=run_noise(config, signals, "control"))
     observer.reset(snapshot)
-    bmflc = BmflcRegressor(config.bmflc) if case == "tremor_active" else None
+    bmflc = None
+    if case == "tremor_active":
+        bmflc = BmflcRegressor(config.bmflc, frequencies_hz=np.linspace(2.0, 7.0, config.bmflc_frequencies))
     model = WkiIORACModel(observer, bmflc, config.bmflc_update)
     controller = TaweInputs(IORACController(model, gains(config, 0 if bmflc is None else bmflc.n_parameters)), observer)
     recorder = ArrayRecorder(extras=WKI_EXTRAS + ("xi", "lyapunov"))
@@ -476,6 +481,8 @@ def make_parser():
     p.add_argument("--bmflc-update", choices=BMFLC_UPDATES, default="phi",
                    help="BMFLC update: phi (Φ ξ, as the original) or mapped (Φ B_hᵀ ξ)")
     p.add_argument("--gamma3", type=cli.positive_float, default=10.0, help="BMFLC adaptation gain Γ3 (default 10)")
+    p.add_argument("--bmflc-frequencies", type=int, default=16,
+                   help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's)")
     p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated subset of {', '.join(CASES)}")
     return p
 
@@ -498,12 +505,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
+    if args.bmflc_frequencies < 2:
+        parser.error(f"--bmflc-frequencies: need at least 2, got {args.bmflc_frequencies}")
     if not cases or any(c not in CASES for c in cases):
         parser.error(f"--cases: give a comma-separated subset of {', '.join(CASES)}, got {args.cases!r}")
     config = WkiConfig(
         duration=args.duration, identification=args.identification, seed=args.seed,
         noise_model=args.noise_model, noise=not args.no_noise, bmflc=args.bmflc,
-        bmflc_update=args.bmflc_update, gamma3=args.gamma3, cases=cases,
+        bmflc_update=args.bmflc_update, gamma3=args.gamma3, bmflc_frequencies=args.bmflc_frequencies, cases=cases,
         reference_csv=None if args.reference is None else str(args.reference),
     )
     signals = draw_signals(config.seed)

@@ -61,6 +61,7 @@ def test_runs_are_deterministic(two_runs):
         (["--cases", "tremor"], "--cases"),
         (["--gamma3", "-1"], "--gamma3"),
         (["--bmflc", "timeless"], "--bmflc"),
+        (["--bmflc-frequencies", "1"], "--bmflc-frequencies"),
         (["--reference", "does_not_exist.csv"], "reference CSV not found"),
     ],
 )
