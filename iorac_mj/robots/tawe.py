@@ -550,12 +550,14 @@ def _euler_rate_rows(sp: float, cp: float, st: float, ct: float) -> tuple:
 
 
 def _G_rows(W: tuple, e: tuple) -> tuple:
-    """G = E⁻¹ W as three 4-tuples (rows RUD, FE, SP)."""
+    """G = E⁻¹ W as three 4-tuples (rows RUD, FE, SP); w_3 = e_x, so its column is
+    (0, 1, 0)."""
     (e01, e02), (e11, e12), (e21, e22) = e
+    (x0, y0, z0), (x1, y1, z1), (_, y2, z2), _ = W
     return (
-        tuple(e01 * w[1] + e02 * w[2] for w in W),
-        tuple(w[0] + e11 * w[1] + e12 * w[2] for w in W),
-        tuple(e21 * w[1] + e22 * w[2] for w in W),
+        (e01 * y0 + e02 * z0, e01 * y1 + e02 * z1, e01 * y2 + e02 * z2, 0.0),
+        (x0 + e11 * y0 + e12 * z0, x1 + e11 * y1 + e12 * z1, e11 * y2 + e12 * z2, 1.0),
+        (e21 * y0 + e22 * z0, e21 * y1 + e22 * z1, e21 * y2 + e22 * z2, 0.0),
     )
 
 
@@ -976,6 +978,7 @@ class TawePlant:
         self._exo_q = np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS])
         self._exo_v = np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS])
         self._actuators = np.array([m.actuator(a).id for a in ACTUATORS])
+        self._actuator_index = _as_slice(self._actuators)
         self._wrap = [int(m.tendon_adr[m.tendon(t).id]) for t in RATE_TENDONS]
         for t in RATE_TENDONS:
             if m.tendon_num[m.tendon(t).id] != 4:
@@ -1073,7 +1076,7 @@ class TawePlant:
         if u.shape != (4,):
             raise ValueError(f"TawePlant.apply: expected 4 inputs {INPUT_NAMES}, got shape {u.shape}")
         self.u = u.copy()
-        self.data.ctrl[self._actuators] = u
+        self.data.ctrl[self._actuator_index] = u
 
     def step(self) -> None:
         # G held over the step at the predicted midpoint pose: second-order accurate in h

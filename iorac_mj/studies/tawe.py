@@ -114,8 +114,11 @@ class TaweTorqueController:
 
     def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
         out = self.inner.compute(measurement, ref)
-        zero = np.zeros(2)
-        return ControlOutput(u=np.r_[zero, out.u], u_feedback=np.r_[zero, out.u_feedback], extras=out.extras)
+        u = np.zeros(4)
+        u_fb = np.zeros(4)
+        u[2:] = out.u
+        u_fb[2:] = out.u_feedback
+        return ControlOutput(u=u, u_feedback=u_fb, extras=out.extras)
 
 
 def build_controller(config: TaweConfig, kin_model) -> TaweTorqueController:
