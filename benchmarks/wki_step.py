@@ -19,7 +19,11 @@ Items:
 * the controller-side pieces: EKF state → controller state (:func:`controller_wrist_state`),
   the BMFLC regressor and update.
 
-The IO-RAC TAWE controller step is timed by its own experiment/benchmark once it exists.
+* the whole WKI loop of ``experiments/tawe_wki`` (case ``tremor_active``: TawePlant at
+  500 Hz, WKI EKF + IO-RAC with the BMFLC at 250 Hz) over ``--loop-duration`` simulated
+  seconds, with the time per control tick split into EKF (observer), controller model
+  (``TaweIORACModel.observe``) and the rest.
+
 The real-time budget of a 250 Hz tick is 4000 µs; "≥ 15× real time" for the whole loop
 leaves 267 µs per tick for EKF + controller + two plant steps.
 """
@@ -83,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000, help="EKF steps per pass (250 Hz)")
     parser.add_argument("--repeats", type=int, default=3, help="passes per item (fastest kept)")
+    parser.add_argument("--loop-duration", type=float, default=4.0,
+                        help="simulated seconds of the whole-loop measurement (0 skips it)")
     args = parser.parse_args(argv)
     if args.steps < 10 or args.repeats < 1:
         print("error: --steps must be >= 10 and --repeats >= 1", file=sys.stderr)
@@ -177,7 +183,52 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'item':56s} {'µs/step':>9s} {'x bare':>7s} {'x real time':>12s}")
     for name, us in times.items():
         print(f"{name:56s} {us:9.1f} {us / bare:7.2f} {4000.0 / us:12.1f}")
+    if args.loop_duration > 0:
+        whole_loop(args.loop_duration)
     return 0
+
+
+def whole_loop(duration: float) -> None:
+    """Real-time factor of the WKI loop and where a control tick's time goes."""
+    from experiments import tawe_wki as W
+
+    config = W.WkiConfig(duration=duration, identification=0.2, cases=("tremor_active",))
+    signals = W.draw_signals(0)
+    plant = W.tawe.TawePlant()
+    snapshot, _ = W.run_identification(config, signals, plant, False)
+    spent = {"observer": 0.0, "model": 0.0}
+    ticks = [0]
+    observer_update = W.LoggingObserver.update
+    model_observe = W.tawe.TaweIORACModel.observe
+
+    def timed_update(self, t, sensordata):
+        t0 = time.perf_counter()
+        try:
+            return observer_update(self, t, sensordata)
+        finally:
+            spent["observer"] += time.perf_counter() - t0
+            ticks[0] += 1
+
+    def timed_observe(self, measurement):
+        t0 = time.perf_counter()
+        try:
+            return model_observe(self, measurement)
+        finally:
+            spent["model"] += time.perf_counter() - t0
+
+    W.LoggingObserver.update = timed_update
+    W.tawe.TaweIORACModel.observe = timed_observe
+    try:
+        result = W.run_case(config, signals, plant, snapshot, "tremor_active", [], False)
+    finally:
+        W.LoggingObserver.update = observer_update
+        W.tawe.TaweIORACModel.observe = model_observe
+    per_tick = result.wall_time / max(ticks[0], 1) * 1e6
+    print(f"\nwhole WKI loop (tremor_active, {duration:g} s): {result.wall_time:.2f} s wall, "
+          f"{duration / result.wall_time:.2f}x real time; per control tick {per_tick:.0f} µs = "
+          f"EKF observer {spent['observer'] / ticks[0] * 1e6:.0f} + controller model "
+          f"{spent['model'] / ticks[0] * 1e6:.0f} + rest (IO-RAC law, BMFLC, two plant steps, runner) "
+          f"{per_tick - (spent['observer'] + spent['model']) / ticks[0] * 1e6:.0f}")
 
 
 if __name__ == "__main__":
