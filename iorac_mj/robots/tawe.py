@@ -1129,10 +1129,13 @@ class TaweIORACModel:
         self.parameter_names = UNCERTAIN_PARAMETER_NAMES + DAMPING_PARAMETER_NAMES
         self._pc = WristPreservedCoordinates(self.model)
         m = self.model
-        self._exo_q = np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS])
-        self._exo_v = np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS])
+        self._exo_q = _as_slice(np.array([m.jnt_qposadr[m.joint(j).id] for j in EXO_JOINTS]))
+        self._exo_v = _as_slice(np.array([m.jnt_dofadr[m.joint(j).id] for j in EXO_JOINTS]))
         self._split = (0.0, 0.0)
         self._split_rate = (0.0, 0.0)
+        self._split_jac = (0.0, 0.0, 0.0, 0.0)  # none yet: the first warm start uses the rates only
+        self._wrist_index = _as_slice(self._pc.qpos)
+        self._wrist_dofs = _as_slice(self._pc.dofs)
         self._dt = 2 * TIMESTEP  # control period of the study [s], only for the warm start
         self.b_hat = np.zeros(9)
         self.qd = np.zeros(9)
@@ -1151,24 +1154,33 @@ class TaweIORACModel:
 
     def state_from_measurement(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Model (qpos, qvel) from the study's q (9), q̇ (9)."""
-        # warm start: the previous split moved on by the previous hinge rates over the
-        # control period (Newton then needs ~2 steps)
+        # warm start: the previous split moved on over the control period by the mean of
+        # the previous hinge rates and the new rates mapped with the previous Jacobian
+        # (trapezoid, error O(Δt³)): Newton then needs one step and the check
+        r0, r1 = float(qd[0]), float(qd[1])
         a0, c0 = self._split
-        a, c, (j00, j01, j10, j11) = _split_newton(
-            float(q[0]), float(q[1]), 1e-12, 50,
-            (a0 + self._dt * self._split_rate[0], c0 + self._dt * self._split_rate[1]))
+        ad0, cd0 = self._split_rate
+        j00, j01, j10, j11 = self._split_jac
+        det = j00 * j11 - j01 * j10
+        half = 0.5 * self._dt
+        a1, c1 = a0 + half * ad0, c0 + half * cd0
+        if det != 0.0:
+            a1 += half * (j11 * r0 - j01 * r1) / det
+            c1 += half * (j00 * r1 - j10 * r0) / det
+        a, c, jac = _split_newton(float(q[0]), float(q[1]), 1e-12, 50, (a1, c1))
         self._split = (a, c)
-        qpos = np.zeros(self.model.nq)
-        qvel = np.zeros(self.model.nv)
-        qpos[self._pc.qpos] = (a, c, a, c)
-        qpos[self._exo_q] = q[3:9]
+        self._split_jac = jac
         # hinge rates on the split manifold (ȧ, ċ, ȧ, ċ) giving (q̇_RUD, q̇_FE): the 2×2
         # Jacobian of the split at the returned (a, c) comes with Newton's last iterate
-        r0, r1 = float(qd[0]), float(qd[1])
+        j00, j01, j10, j11 = jac
         det = j00 * j11 - j01 * j10
         ad, cd = (j11 * r0 - j01 * r1) / det, (j00 * r1 - j10 * r0) / det
         self._split_rate = (ad, cd)
-        qvel[self._pc.dofs] = (ad, cd, ad, cd)
+        qpos = np.zeros(self.model.nq)
+        qvel = np.zeros(self.model.nv)
+        qpos[self._wrist_index] = (a, c, a, c)
+        qpos[self._exo_q] = q[3:9]
+        qvel[self._wrist_dofs] = (ad, cd, ad, cd)
         qvel[self._exo_v] = qd[3:9]
         return qpos, qvel
 
@@ -1185,8 +1197,8 @@ class TaweIORACModel:
         G = pc.wrist(self.reduced.data).G  # cached by the rate map at this state
         # J_c in study coordinates: rows (q_RUD, q_FE, q_SP) = G J_c[wrist], then the exo rows
         Jc_study = np.empty((9, Jc.shape[1]))
-        Jc_study[:3] = G @ Jc[pc.dofs]
-        Jc_study[3:] = Jc[pc.exo_dofs]
+        Jc_study[:3] = G @ Jc[self._wrist_dofs]
+        Jc_study[3:] = Jc[self._exo_v]
         self.Jc_study = Jc_study
         self.B = Jc[self._tawe_dofs].T  # = J_cᵀ B_full (B_full selects the w1, w2 hinges)
         self.qd = qd.copy()
