@@ -117,6 +117,7 @@ class ClosedChain:
         # rate-map work matrices A = [J; G_p] and Ȧ = [J̇; Ġ_p]: the weld and preserved rows
         # are rewritten on every call; linear joint equalities (q1 = c0 + c1 q2) have
         # constant rows, written here once (their derivative rows stay zero)
+        self._preserved_into = getattr(preserved, "jacobian_into", None)
         self._A = np.zeros((nv, nv))
         self._A_dot = np.zeros((nv, nv))
         self._welds_fast = [(int(s1), int(s2), int(model.site_bodyid[s1]), int(model.site_bodyid[s2]))
@@ -225,7 +226,7 @@ class ClosedChain:
             A_dot[row] = 0.0
             A_dot[row, d2] -= curvature * data.qvel[d2]
         n_c = self.n_constraints
-        fill = getattr(self.preserved, "jacobian_into", None)
+        fill = self._preserved_into
         if fill is not None:
             fill(data, A[n_c:], A_dot[n_c:])
         else:

@@ -580,27 +580,10 @@ def wrist_angles_and_rates(hinges: Sequence[float], hinge_rates: Sequence[float]
     return (psi, phi, theta) + tuple(g[0] * t0 + g[1] * t1 + g[2] * t2 + g[3] * t3 for g in G)
 
 
-def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
-    """Map the four wrist hinge angles (a1, c1, a2, c2) [rad] (and rates) to the study's
-    (q_RUD, q_FE, q_SP) with the Jacobian G and its time derivative (analytic).
-
-    Derivation: with ``R_w = R1 R2 R3 R4`` the hand's body-frame angular velocity is
-    ``ω_b = Σ_j w_j θ̇_j``, ``w_j = (R_{j+1}···R_4)ᵀ e_j``; the z-y-x Euler rates are
-    ``E⁻¹(φ, θ) ω_b`` (spec §11), so ``G = P E⁻¹ W`` (P reorders to RUD, FE, SP).
-    ``ẇ_j = −Ω_j × w_j`` with ``Ω_j = Σ_{k>j} w_k θ̇_k``, and ``Ė⁻¹`` follows from φ̇, θ̇.
-    ``G_dot`` and ``rates`` are zero when ``hinge_rates`` is None. (Evaluated in plain
-    floats: see :func:`_wrist_scalars`.)
-    """
-    a1, c1, a2, c2 = (float(x) for x in hinges)
-    psi, phi, theta, sp, cp, st, ct, W, R = _wrist_scalars(a1, c1, a2, c2, full=True)
-    e = _euler_rate_rows(sp, cp, st, ct)
-    Grows = _G_rows(W, e)
-    G = np.array(Grows)
-    angles = np.array([psi, phi, theta])
-    rotation = np.array(R)
-    if hinge_rates is None:
-        return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=rotation)
-    t0, t1, t2, t3 = (float(x) for x in hinge_rates)
+def _rates_and_G_dot(W: tuple, e: tuple, Grows: tuple, sp: float, cp: float, st: float, ct: float,
+                     hinge_rates: tuple[float, float, float, float]) -> tuple[tuple, tuple]:
+    """(q̇_RUD, q̇_FE, q̇_SP) and the rows of Ġ along ``hinge_rates`` (see :func:`wrist_angles`)."""
+    t0, t1, t2, t3 = hinge_rates
     g0, g1, g2 = Grows
     phid = g1[0] * t0 + g1[1] * t1 + g1[2] * t2 + g1[3] * t3
     thetad = g2[0] * t0 + g2[1] * t1 + g2[2] * t2 + g2[3] * t3
@@ -622,14 +605,47 @@ def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = 
     d21, d22 = -sp * phid, -cp * phid
     (e01, e02), (e11, e12), (e21, e22) = e
     # Ġ = Ė⁻¹ W + E⁻¹ Ẇ
-    G_dot = np.array(
-        [
-            [d01 * w[1] + d02 * w[2] + (e01 * v[1] + e02 * v[2]) for w, v in zip(W, Wd)],
-            [d11 * w[1] + d12 * w[2] + (v[0] + e11 * v[1] + e12 * v[2]) for w, v in zip(W, Wd)],
-            [d21 * w[1] + d22 * w[2] + (e21 * v[1] + e22 * v[2]) for w, v in zip(W, Wd)],
-        ]
+    return rates, (
+        [d01 * w[1] + d02 * w[2] + (e01 * v[1] + e02 * v[2]) for w, v in zip(W, Wd)],
+        [d11 * w[1] + d12 * w[2] + (v[0] + e11 * v[1] + e12 * v[2]) for w, v in zip(W, Wd)],
+        [d21 * w[1] + d22 * w[2] + (e21 * v[1] + e22 * v[2]) for w, v in zip(W, Wd)],
     )
+
+
+def wrist_angles(hinges: Sequence[float], hinge_rates: Sequence[float] | None = None) -> WristMap:
+    """Map the four wrist hinge angles (a1, c1, a2, c2) [rad] (and rates) to the study's
+    (q_RUD, q_FE, q_SP) with the Jacobian G and its time derivative (analytic).
+
+    Derivation: with ``R_w = R1 R2 R3 R4`` the hand's body-frame angular velocity is
+    ``ω_b = Σ_j w_j θ̇_j``, ``w_j = (R_{j+1}···R_4)ᵀ e_j``; the z-y-x Euler rates are
+    ``E⁻¹(φ, θ) ω_b`` (spec §11), so ``G = P E⁻¹ W`` (P reorders to RUD, FE, SP).
+    ``ẇ_j = −Ω_j × w_j`` with ``Ω_j = Σ_{k>j} w_k θ̇_k``, and ``Ė⁻¹`` follows from φ̇, θ̇.
+    ``G_dot`` and ``rates`` are zero when ``hinge_rates`` is None. (Evaluated in plain
+    floats: see :func:`_wrist_scalars`.)
+    """
+    a1, c1, a2, c2 = (float(x) for x in hinges)
+    psi, phi, theta, sp, cp, st, ct, W, R = _wrist_scalars(a1, c1, a2, c2, full=True)
+    e = _euler_rate_rows(sp, cp, st, ct)
+    Grows = _G_rows(W, e)
+    G = np.array(Grows)
+    angles = np.array([psi, phi, theta])
+    rotation = np.array(R)
+    if hinge_rates is None:
+        return WristMap(angles=angles, rates=np.zeros(3), G=G, G_dot=np.zeros((3, 4)), rotation=rotation)
+    rates, G_dot_rows = _rates_and_G_dot(W, e, Grows, sp, cp, st, ct, tuple(float(x) for x in hinge_rates))
+    G_dot = np.array(G_dot_rows)
     return WristMap(angles=angles, rates=np.array(rates), G=G, G_dot=G_dot, rotation=rotation)
+
+
+def wrist_jacobians(hinges: Sequence[float], hinge_rates: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(G, Ġ), both (3, 4), at the given hinge angles [rad] and rates [rad/s]: the share of
+    :func:`wrist_angles` that the controller's rate map needs."""
+    a1, c1, a2, c2 = hinges
+    _, _, _, sp, cp, st, ct, W, _ = _wrist_scalars(a1, c1, a2, c2)
+    e = _euler_rate_rows(sp, cp, st, ct)
+    Grows = _G_rows(W, e)
+    _, G_dot_rows = _rates_and_G_dot(W, e, Grows, sp, cp, st, ct, tuple(hinge_rates))
+    return np.array(Grows), np.array(G_dot_rows)
 
 
 def _split_map(a: float, c: float) -> tuple[float, float, tuple[float, float, float, float]]:
@@ -703,6 +719,18 @@ class WristPreservedCoordinates:
         self._dofs_index = _as_slice(self.dofs)
         self._key: tuple | None = None
         self._map: WristMap | None = None
+        self._jac_key: tuple | None = None
+        self._jac: tuple[np.ndarray, np.ndarray] | None = None
+
+    def wrist_jacobians(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """(G, Ġ) (3 × 4 each) at ``data`` (:func:`wrist_jacobians`, cached per state)."""
+        th = data.qpos[self._qpos_index].tolist()
+        thd = data.qvel[self._dofs_index].tolist()
+        key = (*th, *thd)
+        if key != self._jac_key:
+            self._jac = wrist_jacobians(th, thd)
+            self._jac_key = key
+        return self._jac
 
     def wrist(self, data: mujoco.MjData) -> WristMap:
         """Wrist map at ``data`` (cached: the same state is asked for several times per
@@ -726,11 +754,11 @@ class WristPreservedCoordinates:
 
     def jacobian_into(self, data: mujoco.MjData, G: np.ndarray, G_dot: np.ndarray) -> None:
         """:meth:`jacobian` written into the given (2, nv) arrays."""
-        wm = self.wrist(data)
+        Gw, Gw_dot = self.wrist_jacobians(data)
         G.fill(0.0)
         G_dot.fill(0.0)
-        G[:, self._dofs_index] = wm.G[:2]
-        G_dot[:, self._dofs_index] = wm.G_dot[:2]
+        G[:, self._dofs_index] = Gw[:2]
+        G_dot[:, self._dofs_index] = Gw_dot[:2]
 
 
 def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
@@ -1194,7 +1222,7 @@ class TaweIORACModel:
         # the hot path, needs none of them)
         Jc, _ = self.reduced.prepare(self.qpos, self.qvel)
         pc = self.reduced.chain.preserved
-        G = pc.wrist(self.reduced.data).G  # cached by the rate map at this state
+        G, _ = pc.wrist_jacobians(self.reduced.data)  # cached by the rate map at this state
         # J_c in study coordinates: rows (q_RUD, q_FE, q_SP) = G J_c[wrist], then the exo rows
         Jc_study = np.empty((9, Jc.shape[1]))
         Jc_study[:3] = G @ Jc[self._wrist_dofs]
