@@ -51,6 +51,7 @@ from iorac_mj import cli
 from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor
 from iorac_mj.control.iorac import IORACController, IORACGains
 from iorac_mj.errors import UserError
+from iorac_mj.paths import MJCF_DIR
 from iorac_mj.estimation.imu_noise import NOISE_MODELS, ORIGINAL_FROZEN_TIME, ORIGINAL_IDENTIFICATION_OFFSET, ImuNoise
 from iorac_mj.estimation.wki import WkiObserver, WkiSnapshot, write_wrist_kinematics
 from iorac_mj.robots import tawe
@@ -522,23 +523,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.check_writable()
     progress = not args.no_progress
     with out:
-        plant = tawe.TawePlant()
+        # scene model: same dynamics, with light, backdrop and the "side" camera for videos
+        plant = tawe.TawePlant(model=tawe.load(scene=True))
+        plant.model_path = MJCF_DIR / "tawe_scene.xml"
         snapshot, ident = run_identification(config, signals, plant, progress)
-        written = [cli.write_npz_atomic(out.file("identification.npz"), **ident.arrays)]
+        written = [cli.write_npz_atomic(out.file("identification.npz"), coordinate_names=np.array(tawe.COORDINATE_NAMES),
+                                        **ident.arrays)]
         results = []
         for case in cases:
             recorders = []
             if not args.no_mcap:
-                from iorac_mj.foxglove import McapRecorder
+                from iorac_mj.foxglove import McapRecorder, SiteMarkers
 
-                recorders.append(McapRecorder(out.file(f"{case}.mcap")))
+                markers = [SiteMarkers(list(tawe.TETRAHEDRON_SITES), connect=True)]
+                recorders.append(McapRecorder(out.file(f"{case}.mcap"), markers=markers))
             if args.video:
                 from iorac_mj.render import VideoRecorder
 
-                recorders.append(VideoRecorder(out.file(f"{case}.mp4"), multisampling=0))
+                recorders.append(VideoRecorder(out.file(f"{case}.mp4"), camera="side", multisampling=0))
             res = run_case(config, signals, plant, snapshot, case, recorders, progress)
             results.append(res)
-            written.append(cli.write_npz_atomic(out.file(f"{case}.npz"), **res.arrays))
+            written.append(cli.write_npz_atomic(out.file(f"{case}.npz"), coordinate_names=np.array(tawe.COORDINATE_NAMES),
+                                                **res.arrays))
             written += [r.path for r in recorders if getattr(r, "path", None) is not None]
         metrics: dict[str, Any] = {
             "experiment": PROG,
