@@ -166,3 +166,15 @@ def test_plant_measurement_and_damping_coefficients(model):
         q, qd = tawe.study_state(model, plant.data)
         np.testing.assert_allclose(meas.q, q, rtol=0, atol=1e-15)
         np.testing.assert_allclose(meas.qd, qd, rtol=0, atol=1e-14)
+
+
+def test_damping_force_by_blocks_equals_the_study_map(model):
+    """wrist_damping_force (wrist and exo blocks) against Sᵀ(−b ∘ S q̇) with S the 9 × nv
+    study Jacobian."""
+    data = mujoco.MjData(model)
+    for qpos, qvel, _, _ in random_states(model, 3, seed=9):
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        S, _, _ = tawe.study_jacobian(model, data)
+        b = np.r_[[0.1] * 3, [0.05] * 6]
+        expected = S.T @ (-b * (S @ qvel))
+        assert rel_err(tawe.wrist_damping_force(model, data, 0.1, 0.05), expected) < REL

@@ -858,31 +858,56 @@ def wrist_damping_force(
 ) -> np.ndarray:
     """Damping generalized force (nv,) in model coordinates [N m]: ``−b_hand Gᵀ G θ̇`` on
     the wrist hinges (the study's ``−b1 q̇_i`` on q_RUD, q_FE, q_SP) and ``−b_exo q̇`` on
-    the exo hinges."""
-    S, _, _ = study_jacobian(model, data, pc)
-    b = np.array([b_hand] * 3 + [b_exo] * 6)
-    return S.T @ (-b * (S @ data.qvel))
+    the exo hinges (``Sᵀ(−b ∘ S q̇)`` with S of :func:`study_jacobian`, by blocks)."""
+    pc = pc or WristPreservedCoordinates(model)
+    G, _ = pc.wrist_jacobians(data)
+    out = np.zeros(model.nv)
+    out[pc.dofs] = G.T @ (-b_hand * (G @ data.qvel[pc.dofs]))
+    out[pc.exo_dofs] = -b_exo * data.qvel[pc.exo_dofs]
+    return out
 
 
-def input_matrices(model: mujoco.MjModel, data: mujoco.MjData, g: float) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class InputIds:
+    """Model indices used by :func:`input_matrices` (looked up once per model)."""
+
+    tawe_dofs: tuple[int, int]
+    hand: int
+    wrist_base: int
+    tetrahedron_sites: tuple[int, ...]
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> "InputIds":
+        return cls(
+            tuple(int(model.jnt_dofadr[model.joint(j).id]) for j in ("w1", "w2")),
+            int(model.body("hand").id),
+            int(model.body("wrist_base").id),
+            tuple(int(model.site(s).id) for s in TETRAHEDRON_SITES),
+        )
+
+
+def input_matrices(model: mujoco.MjModel, data: mujoco.MjData, g: float,
+                   ids: InputIds | None = None) -> dict[str, np.ndarray]:
     """Full input matrices (generalized force = B u), model coordinates (spec §5.3):
     ``"tawe"`` (nv × 2) torques on w1, w2; ``"human"`` (nv × 2) torques u1 about the wrist
     base z axis and u2 about the hand x axis, on the hand; ``"mu"`` (nv × 4) the vertical
-    loads ``−g μ_k ẑ`` at the tetrahedron vertices. Needs current kinematics."""
+    loads ``−g μ_k ẑ`` at the tetrahedron vertices. Needs current kinematics. ``ids``:
+    :meth:`InputIds.of` the model (looked up when not given)."""
+    ids = ids or InputIds.of(model)
     nv = model.nv
     B = np.zeros((nv, 2))
-    for k, j in enumerate(("w1", "w2")):
-        B[model.jnt_dofadr[model.joint(j).id], k] = 1.0
-    hand = model.body("hand").id
+    B[ids.tawe_dofs, (0, 1)] = 1.0
     jacr = np.zeros((3, nv))
-    mujoco.mj_jacBody(model, data, None, jacr, hand)
-    z_base = data.xmat[model.body("wrist_base").id].reshape(3, 3)[:, 2]
-    x_hand = data.xmat[hand].reshape(3, 3)[:, 0]
-    Bh = np.column_stack([jacr.T @ z_base, jacr.T @ x_hand])
-    Bmu = np.zeros((nv, 4))
+    mujoco.mj_jacBody(model, data, None, jacr, ids.hand)
+    z_base = data.xmat[ids.wrist_base].reshape(3, 3)[:, 2]
+    x_hand = data.xmat[ids.hand].reshape(3, 3)[:, 0]
+    Bh = np.empty((nv, 2))
+    Bh[:, 0] = jacr.T @ z_base
+    Bh[:, 1] = jacr.T @ x_hand
+    Bmu = np.empty((nv, 4))
     jacp = np.zeros((3, nv))
-    for k, s in enumerate(TETRAHEDRON_SITES):
-        mujoco.mj_jacSite(model, data, jacp, None, model.site(s).id)
+    for k, site in enumerate(ids.tetrahedron_sites):
+        mujoco.mj_jacSite(model, data, jacp, None, site)
         Bmu[:, k] = -g * jacp[2]
     return {"tawe": B, "human": Bh, "mu": Bmu}
 
@@ -942,13 +967,14 @@ def reduced_model(
     chain = closed_chain(model)
     pc = chain.preserved
     b_hand, b_exo, g = params.b_hand, params.b_exo, params.g
+    ids = InputIds.of(model)
     # no damping (the controller sets): no extra force rather than adding zeros every tick
     damping = None if b_hand == 0.0 and b_exo == 0.0 else (lambda data: wrist_damping_force(model, data, b_hand, b_exo, pc))
     reduced = ReducedChainModel(
         chain,
         full,
         extra_force=damping,
-        input_matrices=lambda data: input_matrices(model, data, g),
+        input_matrices=lambda data: input_matrices(model, data, g, ids),
         factorization=factorization,
     )
     theta = np.zeros(10)
