@@ -1194,7 +1194,7 @@ class TaweIORACModel:
         self.b_hat = np.zeros(9)
         self.qd = np.zeros(9)
         self.Jc_study = np.zeros((9, 2))
-        self.B = np.zeros((2, 2))
+        self.B: np.ndarray | None = None  # reduced TAWE input matrix, set by observe()
         self._tawe_dofs = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("w1", "w2")])
         self.qpos = np.zeros(m.nq)
         self.qvel = np.zeros(m.nv)
@@ -1280,6 +1280,8 @@ class TaweIORACModel:
         return force + Jc_study.T @ (self.b_hat * qd), out, xMx
 
     def input_matrix(self) -> np.ndarray:
+        if self.B is None:
+            raise RuntimeError("TaweIORACModel: call observe() first")
         return self.B
 
     def mass_matrix(self) -> np.ndarray:
