@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def whole_loop(duration: float) -> None:
     """Real-time factor of the WKI loop and where a control tick's time goes."""
-    from experiments import tawe_wki as W
+    from iorac_mj.studies import tawe_wki as W
 
     config = W.WkiConfig(duration=duration, identification=0.2, cases=("tremor_active",))
     signals = W.draw_signals(0)

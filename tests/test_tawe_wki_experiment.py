@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from experiments import tawe_wki
+from iorac_mj.studies import tawe_wki
 from iorac_mj.cli import run_main
 
 SHORT = ["--duration", "0.3", "--identification", "0.3", "--no-progress", "--no-mcap"]

@@ -1,0 +1,580 @@
+"""TAWE with wrist kinematics identification and tremor suppression (paper Fig. 6, panels 4–6).
+
+    python -m experiments.tawe_wki --help
+
+Protocol (spec tawe.md §12.2):
+
+1. identification phase (``--identification``, 30 s): a simulated user tracks the first
+   seconds of the reference with the human inputs (``u_h = B_h⁻¹ [M̄ r̈ + M̄((r − q_p) +
+   (ṙ − q̇_p)) + C̄ q̇_p − h̄]``, true parameters, every plant step), TAWE torque 0, the WKI
+   EKF running at 250 Hz on the noisy IMUs;
+2. three control runs (``--duration``, 120 s) from rest at q = 0, each with the EKF state
+   at the end of step 1 and IO-RAC estimates at 0: (a) ``disturbance`` (TAWE disturbance
+   only), (b) ``tremor_passive`` (+ tremor torque on the human inputs), (c) ``tremor_active``
+   (+ the BMFLC tremor model among IO-RAC's adaptive parameters).
+
+The controller sees the EKF: wrist angles κ, IMU-gyro rates, the estimated l11, l12 and
+wrist-base alignment written into its own MuJoCo model each tick; exo joints exact; the
+damping compensator uses the true rates (spec §10, §14.9).
+
+Options that change numerics: ``--noise-model`` (advancing: the noise keeps evolving;
+original: frozen at its last table sample during the 120-s runs, spec §14.2), ``--bmflc``
+(study: ``sin(ω_i t), cos(ω_i t)``; original: time-free constants, spec §14.1),
+``--bmflc-update`` (phi: ``p̂₃ −= Δt Γ3 Φ ξ`` as the original; mapped: ``Φ B_hᵀ ξ``,
+consistent with the ``B_h Φᵀ p̂₃`` term of the law), ``--gamma3``, ``--bmflc-frequencies``
+(16 in the study: a 1/3-Hz grid that misses the tremor's 3.5, 4.5 and 5.5 Hz components),
+``--no-noise``.
+
+The wrist-model coefficient c_w of the EKF is estimated and logged; the controller's own
+MuJoCo model keeps its native two-joint wrist (joint equalities), so the c_w-dependent
+constraint row of the original's controller (spec §11, §14.4) has no counterpart here.
+
+Outputs in ``--out``: ``identification.npz``, ``<case>.npz`` (runner arrays + EKF
+estimates ``wki_*`` and true values ``true_*``), ``<case>.mcap`` (unless ``--no-mcap``;
+EKF estimates and truths in /control diagnostics), ``<case>.mp4`` (``--video``),
+``metrics.json``, figures ``fig6_errors.png``, ``wki_estimates.png``,
+``tremor_spectrum.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from iorac_mj import cli
+from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor
+from iorac_mj.control.iorac import IORACController, IORACGains
+from iorac_mj.errors import UserError
+from iorac_mj.paths import MJCF_DIR
+from iorac_mj.estimation.imu_noise import NOISE_MODELS, ORIGINAL_FROZEN_TIME, ORIGINAL_IDENTIFICATION_OFFSET, ImuNoise
+from iorac_mj.estimation.wki import WkiObserver, WkiSnapshot, write_wrist_kinematics
+from iorac_mj.robots import tawe
+from iorac_mj.sim import ArrayRecorder, ControlOutput, Measurement, Reference, ReferenceSample, sample_count, simulate
+from iorac_mj.trajectories import HarmonicSignal, harmonic_reference, random_harmonic, read_reference_csv
+
+PROG = "tawe_wki"
+CASES = ("disturbance", "tremor_passive", "tremor_active")
+BMFLC_UPDATES = ("phi", "mapped")
+TIMESTEP = tawe.TIMESTEP
+TREMOR_BAND_HZ = (2.0, 7.0)
+#: the wrist-model coefficient of the plant's two-joint wrist in the EKF's form (spec §2.3)
+TRUE_CW = 0.5
+WKI_EXTRAS = (
+    "wki_q", "wki_qd", "wki_l11", "wki_l12", "wki_base_ypr", "wki_cw",
+    "true_l11", "true_l12", "true_base_ypr", "true_cw",
+)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------
+# configuration and signals
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WkiConfig:
+    """Everything that changes the numbers (written into metrics.json)."""
+
+    duration: float = 120.0
+    identification: float = 30.0
+    seed: int = 0
+    noise_model: str = "advancing"
+    noise: bool = True
+    bmflc: str = "study"
+    bmflc_update: str = "phi"
+    gamma3: float = 10.0
+    bmflc_frequencies: int = 16
+    cases: tuple[str, ...] = CASES
+    reference_csv: str | None = None
+
+
+@dataclass
+class Signals:
+    """The protocol's random signals (spec §12.1), drawn in the original's order."""
+
+    reference: HarmonicSignal
+    tremor: HarmonicSignal
+    disturbance: HarmonicSignal
+    noise: ImuNoise
+
+
+def draw_signals(seed: int) -> Signals:
+    """Reference, tremor, disturbance, position noise, angle noise from one Generator."""
+    rng = np.random.default_rng(seed)
+    ref = random_harmonic(rng, 2, 0.4, np.linspace(0.2, 0.4, 10))
+    tremor = random_harmonic(rng, 2, 0.2, np.linspace(3.0, 6.0, 7))
+    disturbance = random_harmonic(rng, 2, 0.01, np.linspace(10.0, 10.0 * math.sqrt(5.0), 20))
+    noise = ImuNoise.draw(rng)
+    return Signals(ref, tremor, disturbance, noise)
+
+
+def reference_samples(config: WkiConfig, signals: Signals, n: int) -> Reference:
+    """Reference (RUD × 0.5) for ``n`` samples, or the CSV's."""
+    t = np.arange(n) * TIMESTEP
+    if config.reference_csv is None:
+        return harmonic_reference(signals.reference, t, scale=[0.5, 1.0])
+    ref = read_reference_csv(config.reference_csv, dim=2, timestep=TIMESTEP, n_samples=n)
+    if ref.disturbance is not None:
+        raise UserError(f"{config.reference_csv}: tawe_wki generates its own tremor and disturbance; drop the w_* columns")
+    return ref
+
+
+def run_noise(config: WkiConfig, signals: Signals, phase: str) -> ImuNoise | None:
+    """The IMU noise of a phase: identification at t + 120 s (the original's table offset);
+    control runs advancing at t + 150 s (after the identification's samples) or frozen at
+    150 s (original)."""
+    if not config.noise:
+        return None
+    if phase == "identification":
+        return signals.noise.with_model("advancing", time_offset=ORIGINAL_IDENTIFICATION_OFFSET)
+    if config.noise_model == "original":
+        return signals.noise.with_model("original", frozen_time=ORIGINAL_FROZEN_TIME)
+    return signals.noise.with_model("advancing", time_offset=ORIGINAL_FROZEN_TIME)
+
+
+# ---------------------------------------------------------------------------------------
+# controllers
+# ---------------------------------------------------------------------------------------
+def wki_extras(observer: WkiObserver) -> dict[str, Any]:
+    """EKF estimates and the true values they estimate (for arrays and MCAP)."""
+    est = observer.last_estimate
+    p = tawe.TRUE_PARAMETERS
+    return {
+        "wki_q": est.q_wrist,
+        "wki_qd": est.qd_wrist,
+        "wki_l11": est.l11,
+        "wki_l12": est.l12,
+        "wki_base_ypr": est.wrist_base_ypr,
+        "wki_cw": est.c_w_estimate,
+        "true_l11": np.array(p.l11),
+        "true_l12": np.array(p.l12),
+        "true_base_ypr": np.array(p.rf1_dev),
+        "true_cw": TRUE_CW,
+    }
+
+
+class LoggingObserver(WkiObserver):
+    """WkiObserver that keeps its last controller-state estimate."""
+
+    def update(self, t, sensordata):
+        self.last_estimate = super().update(t, sensordata)
+        return self.last_estimate
+
+
+class SimulatedUser:
+    """The identification phase's user (spec §12.2 step 2): human torques from the true
+    reduced model every plant step, TAWE torque 0; the EKF stepped on every second sample
+    (the 250-Hz ticks)."""
+
+    parameter_names: tuple[str, ...] = ()
+
+    def __init__(self, observer: LoggingObserver):
+        self.model = tawe.TaweIORACModel(tawe.TRUE_PARAMETERS)
+        self.observer = observer
+        self._k = 0
+        self._extras: dict[str, Any] = {}
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def reset(self, measurement: Measurement) -> None:
+        self._k = 0
+
+    def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
+        self.model.observe(measurement)
+        terms = self.model.terms
+        qp, qdp = measurement.q[:2], measurement.qd[:2]
+        rhs = terms.M @ ref.rdd + terms.M @ ((ref.r - qp) + (ref.rd - qdp)) + terms.C @ qdp - terms.h
+        u_h = np.linalg.solve(terms.inputs["human"], rhs)
+        if self._k % 2 == 1:  # 0-based sample k odd = the spec's even 1-based index
+            self.observer.update(measurement.t, measurement.sensors)
+            self._extras = wki_extras(self.observer)
+        self._k += 1
+        u = np.array([u_h[0], u_h[1], 0.0, 0.0])
+        return ControlOutput(u=u, u_feedback=np.zeros(4), extras=dict(self._extras))
+
+
+class WkiIORACModel:
+    """TAWE IO-RAC controller model (``tawe.TaweIORACModel``, WKI parameter set) fed by
+    the WKI EKF, optionally with the BMFLC tremor model as 64 more parameters.
+
+    ``compensation += B_h Φ(t)ᵀ p̂₃`` (spec §9, B_h the reduced human-input matrix);
+    the BMFLC regressor rows are ``Φ(t)`` (``update="phi"``, the original) or ``Φ(t) B_hᵀ``
+    (``"mapped"``)."""
+
+    def __init__(self, observer: LoggingObserver, bmflc: BmflcRegressor | None, update: str):
+        self.base = tawe.TaweIORACModel(tawe.CONTROLLER_WKI)
+        self.observer = observer
+        self.bmflc = bmflc
+        self.update = update
+        names = tuple(self.base.parameter_names)
+        if bmflc is not None:
+            names += tuple(f"bmflc_{k}" for k in range(bmflc.n_parameters))
+        self.parameter_names = names
+        self._n_base = len(self.base.parameter_names)
+        self.p3 = np.zeros(0 if bmflc is None else bmflc.n_parameters)
+        self.phi = None
+
+    def set_parameters(self, theta: np.ndarray) -> None:
+        self.base.set_parameters(theta[: self._n_base])
+        if self.bmflc is not None:
+            self.p3 = np.asarray(theta[self._n_base :], float).copy()
+
+    def observe(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        est = self.observer.update(measurement.t, measurement.sensors)
+        write_wrist_kinematics(self.base.model, est)
+        q = np.concatenate((est.q_wrist, measurement.q[3:9]))
+        qd = np.concatenate((est.qd_wrist, measurement.qd[3:9]))
+        q_c, qd_c = self.base.observe(Measurement(measurement.t, q, qd, measurement.sensors))
+        self.base.qd = np.asarray(measurement.qd, float).copy()  # damping compensator: true rates
+        if self.bmflc is not None:
+            self.phi = self.bmflc(measurement.t)
+        return q_c, qd_c
+
+    def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        out = self.base.compensation(zeta, zeta_dot)
+        if self.bmflc is not None:
+            out = out + self.base.terms.inputs["human"] @ (self.phi.T @ self.p3)
+        return out
+
+    def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        rows = self.base.regressor(zeta, zeta_dot)
+        if self.bmflc is None:
+            return rows
+        phi = self.phi @ self.base.terms.inputs["human"].T if self.update == "mapped" else self.phi
+        return np.vstack((rows, phi))
+
+    def input_matrix(self) -> np.ndarray:
+        return self.base.input_matrix()
+
+    def mass_matrix(self) -> np.ndarray:
+        return self.base.mass_matrix()
+
+    def disturbance_jacobian(self) -> np.ndarray:
+        return self.base.disturbance_jacobian()
+
+
+class TaweInputs:
+    """IO-RAC's two TAWE torques → the plant input ``[u_RUD, u_FE, u_w1, u_w2]`` (human 0),
+    with the EKF estimates added to the extras."""
+
+    def __init__(self, inner: IORACController, observer: LoggingObserver):
+        self.inner = inner
+        self.observer = observer
+        self.parameter_names = inner.parameter_names
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return self.inner.parameters
+
+    def reset(self, measurement: Measurement) -> None:
+        self.inner.reset(measurement)
+
+    def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
+        out = self.inner.compute(measurement, ref)
+        extras = dict(out.extras)
+        extras.update(wki_extras(self.observer))
+        zero = np.zeros(2)
+        return ControlOutput(np.concatenate((zero, out.u)), np.concatenate((zero, out.u_feedback)), extras)
+
+
+def gains(config: WkiConfig, n_bmflc: int) -> IORACGains:
+    """Spec §9: c1 = 2, K1 = 4 I, K3 = 2 I, K2 = 2 K4 / c1, Γ1 = diag(1, 0.1×6, 1×3),
+    Γ2 = 10 I₉, Γ3 = γ3 I₆₄; J_w = 0.5 Bᵀ; Δt = 4 ms."""
+    gamma = np.concatenate(([1.0], [0.1] * 6, [1.0] * 3, [10.0] * 9, [config.gamma3] * n_bmflc))
+    return IORACGains(
+        K1=4.0 * np.eye(2), K3=2.0 * np.eye(2), c1=2.0, gamma_inv=gamma, dt=2 * TIMESTEP,
+        disturbance_jacobian=lambda model: model.disturbance_jacobian(),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# runs
+# ---------------------------------------------------------------------------------------
+@dataclass
+class RunResult:
+    name: str
+    arrays: dict[str, np.ndarray]
+    wall_time: float
+    metrics: dict[str, Any]
+
+
+def run_identification(config: WkiConfig, signals: Signals, plant: tawe.TawePlant, progress: bool):
+    n = sample_count(config.identification, TIMESTEP)
+    ref = reference_samples(config, signals, n)
+    observer = LoggingObserver(plant.model, noise=run_noise(config, signals, "identification"))
+    recorder = ArrayRecorder(every=2, extras=WKI_EXTRAS)
+    t0 = time.perf_counter()
+    simulate(plant, SimulatedUser(observer), ref, control_every=1, recorders=[recorder], name="identification",
+             options=config_dict(config), progress=progress)
+    wall = time.perf_counter() - t0
+    arrays = recorder.result()
+    arrays["wki_state"] = observer.ekf.x.copy()
+    return observer.ekf.snapshot(), RunResult("identification", arrays, wall, ekf_metrics(arrays))
+
+
+def run_case(config: WkiConfig, signals: Signals, plant: tawe.TawePlant, snapshot: WkiSnapshot, case: str,
+             recorders: Sequence, progress: bool) -> RunResult:
+    n = sample_count(config.duration, TIMESTEP)
+    base = reference_samples(config, signals, n)
+    disturbance = np.zeros((n, 4))
+    disturbance[:, 2:] = signals.disturbance.evaluate(base.t)
+    if case != "disturbance":
+        disturbance[:, :2] = signals.tremor.evaluate(base.t)
+    ref = Reference(base.t, base.r, base.rd, base.rdd, disturbance)
+    observer = LoggingObserver(plant.model, noise=run_noise(config, signals, "control"))
+    observer.reset(snapshot)
+    bmflc = None
+    if case == "tremor_active":
+        bmflc = BmflcRegressor(config.bmflc, frequencies_hz=np.linspace(2.0, 7.0, config.bmflc_frequencies))
+    model = WkiIORACModel(observer, bmflc, config.bmflc_update)
+    controller = TaweInputs(IORACController(model, gains(config, 0 if bmflc is None else bmflc.n_parameters)), observer)
+    recorder = ArrayRecorder(extras=WKI_EXTRAS + ("xi", "lyapunov"))
+    t0 = time.perf_counter()
+    simulate(plant, controller, ref, recorders=[recorder, *recorders], name=case, options=config_dict(config),
+             progress=progress)
+    wall = time.perf_counter() - t0
+    arrays = recorder.result()
+    return RunResult(case, arrays, wall, case_metrics(arrays, wall, config.duration))
+
+
+# ---------------------------------------------------------------------------------------
+# metrics
+# ---------------------------------------------------------------------------------------
+def tremor_band_power(err: np.ndarray, fs: float = 1.0 / TIMESTEP) -> np.ndarray:
+    """Power of each column of ``err`` in the tremor band [rad²] (Welch PSD integrated)."""
+    from scipy.signal import welch
+
+    f, psd = welch(err, fs=fs, nperseg=min(4096, len(err)), axis=0)
+    band = (f >= TREMOR_BAND_HZ[0]) & (f <= TREMOR_BAND_HZ[1])
+    return np.trapezoid(psd[band], f[band], axis=0)
+
+
+def case_metrics(a: dict[str, np.ndarray], wall: float, duration: float) -> dict[str, Any]:
+    err = a["q"][:, :2] - a["ref"]
+    return {
+        "rms_error": np.sqrt(np.mean(err**2, axis=0)).tolist(),
+        "max_error": np.max(np.abs(err), axis=0).tolist(),
+        "tremor_band_power": tremor_band_power(err).tolist(),
+        "wall_time_s": wall,
+        "real_time_factor": duration / wall,
+        **ekf_metrics(a),
+    }
+
+
+def ekf_metrics(a: dict[str, np.ndarray]) -> dict[str, Any]:
+    """EKF errors at the end of a run: alignment angle [deg], displacements [mm], c_w."""
+    from scipy.spatial.transform import Rotation
+
+    est = Rotation.from_euler("ZYX", a["wki_base_ypr"][-1][::-1])
+    true = Rotation.from_euler("ZYX", a["true_base_ypr"][-1][::-1])
+    return {
+        "ekf_alignment_error_deg": float(np.degrees((est.inv() * true).magnitude())),
+        "ekf_l11_error_mm": float(1e3 * np.linalg.norm(a["wki_l11"][-1] - a["true_l11"][-1])),
+        "ekf_l12_error_mm": float(1e3 * np.linalg.norm(a["wki_l12"][-1] - a["true_l12"][-1])),
+        "ekf_cw": float(a["wki_cw"][-1]),
+        "ekf_wrist_angle_rms_error": np.sqrt(np.nanmean((a["wki_q"] - a["q"][:, :3]) ** 2, axis=0)).tolist(),
+    }
+
+
+def config_dict(config: WkiConfig) -> dict[str, Any]:
+    d = asdict(config)
+    d["cases"] = list(config.cases)
+    return d
+
+
+# ---------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------
+def figures(config: WkiConfig, ident: RunResult, results: Sequence[RunResult], out: cli.OutputDir) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    titles = {"disturbance": "(4) disturbance", "tremor_passive": "(5) tremor + disturbance, passive",
+              "tremor_active": f"(6) tremor + disturbance, BMFLC ({config.bmflc})"}
+    fig, axes = plt.subplots(len(results), 1, figsize=(9, 2.6 * len(results)), sharex=True, squeeze=False)
+    for ax, res in zip(axes[:, 0], results):
+        a = res.arrays
+        err = a["q"][:, :2] - a["ref"]
+        ax.plot(a["t"], err[:, 0], lw=0.6, label="RUD")
+        ax.plot(a["t"], err[:, 1], lw=0.6, label="FE")
+        ax.set_ylim(-0.1, 0.1)
+        ax.set_ylabel("q − r [rad]")
+        ax.set_title(titles[res.name], fontsize=9)
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    written.append(cli.save_figure_atomic(fig, out.file("fig6_errors.png")))
+
+    # EKF estimates against truth: identification, then the first control case
+    follow = results[0].arrays
+    t_all = np.concatenate((ident.arrays["t"], ident.arrays["t"][-1] + follow["t"]))
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    for ax, key, label, scale in (
+        (axes[0], "base_ypr", "wrist base YPR [deg]", 180 / math.pi),
+        (axes[1], "l11", "l11 [mm]", 1e3),
+        (axes[2], "l12", "l12 [mm]", 1e3),
+    ):
+        est = np.concatenate((ident.arrays[f"wki_{key}"], follow[f"wki_{key}"])) * scale
+        true = np.concatenate((ident.arrays[f"true_{key}"], follow[f"true_{key}"])) * scale
+        for i in range(3):
+            line, = ax.plot(t_all, est[:, i], lw=0.8, label=f"est {'xyz'[i]}")
+            ax.plot(t_all, true[:, i], "--", color=line.get_color(), lw=0.8)
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7, ncol=3, loc="upper right")
+    cw = np.concatenate((ident.arrays["wki_cw"], follow["wki_cw"]))
+    axes[3].plot(t_all, cw, lw=0.8, label="c_w estimate")
+    axes[3].axhline(TRUE_CW, ls="--", color="k", lw=0.8, label="two-joint wrist (0.5)")
+    axes[3].set_ylabel("c_w")
+    axes[3].legend(fontsize=7)
+    for ax in axes:
+        ax.axvline(ident.arrays["t"][-1], color="grey", lw=0.6)
+    axes[-1].set_xlabel(f"t [s] (identification, then run '{results[0].name}'; dashed: true)")
+    fig.tight_layout()
+    written.append(cli.save_figure_atomic(fig, out.file("wki_estimates.png")))
+
+    by_name = {r.name: r for r in results}
+    if "tremor_passive" in by_name and "tremor_active" in by_name:
+        from scipy.signal import welch
+
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+        top = np.zeros(2)
+        for name in ("tremor_passive", "tremor_active"):
+            a = by_name[name].arrays
+            err = a["q"][:, :2] - a["ref"]
+            f, psd = welch(err, fs=1.0 / TIMESTEP, nperseg=min(4096, len(err)), axis=0)
+            shown = f <= 10.0
+            top = np.maximum(top, psd[shown].max(axis=0))
+            for i, ax in enumerate(axes):
+                ax.semilogy(f[shown], psd[shown, i], lw=0.8, label=name)
+        for i, ax in enumerate(axes):
+            ax.set_ylim(top[i] * 1e-7, top[i] * 3)
+            ax.axvspan(*TREMOR_BAND_HZ, color="0.9")
+            ax.set_xlim(0, 10)
+            ax.set_xlabel("f [Hz]")
+            ax.set_ylabel("PSD of q − r [rad²/Hz]")
+            ax.set_title(("RUD", "FE")[i], fontsize=9)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        written.append(cli.save_figure_atomic(fig, out.file("tremor_spectrum.png")))
+    return written
+
+
+# ---------------------------------------------------------------------------------------
+# entry point
+# ---------------------------------------------------------------------------------------
+def make_parser():
+    p = cli.common_parser(PROG, __doc__.splitlines()[0], default_duration=120.0, default_seed=0)
+    p.add_argument("--identification", type=cli.positive_float, default=30.0,
+                   help="duration of the identification phase [s] (default 30)")
+    p.add_argument("--noise-model", choices=NOISE_MODELS, default="advancing",
+                   help="IMU noise in the control runs: advancing (default) or original (frozen, spec §14.2)")
+    p.add_argument("--no-noise", action="store_true", help="no IMU noise at all")
+    p.add_argument("--bmflc", choices=BMFLC_VARIANTS, default="study",
+                   help="BMFLC regressor: study (sin/cos of ω t, default) or original (time-free, spec §14.1)")
+    p.add_argument("--bmflc-update", choices=BMFLC_UPDATES, default="phi",
+                   help="BMFLC update: phi (Φ ξ, as the original) or mapped (Φ B_hᵀ ξ)")
+    p.add_argument("--gamma3", type=cli.positive_float, default=10.0, help="BMFLC adaptation gain Γ3 (default 10)")
+    p.add_argument("--bmflc-frequencies", type=int, default=16,
+                   help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's)")
+    p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated subset of {', '.join(CASES)}")
+    return p
+
+
+def summary_rows(results: Sequence[RunResult]) -> list[dict[str, Any]]:
+    rows = []
+    for r in results:
+        m = r.metrics
+        rows.append({
+            "case": r.name,
+            "rms RUD": m["rms_error"][0], "rms FE": m["rms_error"][1],
+            "max RUD": m["max_error"][0], "max FE": m["max_error"][1],
+            "band RUD": m["tremor_band_power"][0], "band FE": m["tremor_band_power"][1],
+            "x real time": m["real_time_factor"],
+        })
+    return rows
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
+    if args.bmflc_frequencies < 2:
+        parser.error(f"--bmflc-frequencies: need at least 2, got {args.bmflc_frequencies}")
+    if not cases or any(c not in CASES for c in cases):
+        parser.error(f"--cases: give a comma-separated subset of {', '.join(CASES)}, got {args.cases!r}")
+    config = WkiConfig(
+        duration=args.duration, identification=args.identification, seed=args.seed,
+        noise_model=args.noise_model, noise=not args.no_noise, bmflc=args.bmflc,
+        bmflc_update=args.bmflc_update, gamma3=args.gamma3, bmflc_frequencies=args.bmflc_frequencies, cases=cases,
+        reference_csv=None if args.reference is None else str(args.reference),
+    )
+    signals = draw_signals(config.seed)
+    # validate the reference (CSV length) before anything is written
+    reference_samples(config, signals, max(sample_count(config.duration, TIMESTEP), sample_count(config.identification, TIMESTEP)))
+    out = cli.OutputDir(args.out or cli.default_out_dir(PROG))
+    out.check_writable()
+    progress = not args.no_progress
+    with out:
+        # scene model: same dynamics, with light, backdrop and the "side" camera for videos
+        plant = tawe.TawePlant(model=tawe.load(scene=True))
+        plant.model_path = MJCF_DIR / "tawe_scene.xml"
+        snapshot, ident = run_identification(config, signals, plant, progress)
+        written = [cli.write_npz_atomic(out.file("identification.npz"), coordinate_names=np.array(tawe.COORDINATE_NAMES),
+                                        **ident.arrays)]
+        results = []
+        for case in cases:
+            recorders = []
+            if not args.no_mcap:
+                from iorac_mj.foxglove import McapRecorder, SiteMarkers
+
+                markers = [SiteMarkers(list(tawe.TETRAHEDRON_SITES), connect=True)]
+                recorders.append(McapRecorder(out.file(f"{case}.mcap"), markers=markers))
+            if args.video:
+                from iorac_mj.render import VideoRecorder
+
+                recorders.append(VideoRecorder(out.file(f"{case}.mp4"), camera="side", multisampling=0))
+            res = run_case(config, signals, plant, snapshot, case, recorders, progress)
+            results.append(res)
+            written.append(cli.write_npz_atomic(out.file(f"{case}.npz"), coordinate_names=np.array(tawe.COORDINATE_NAMES),
+                                                **res.arrays))
+            written += [r.path for r in recorders if getattr(r, "path", None) is not None]
+        metrics: dict[str, Any] = {
+            "experiment": PROG,
+            "config": config_dict(config),
+            "identification": {**ident.metrics, "wall_time_s": ident.wall_time,
+                               "ekf_state": ident.arrays["wki_state"].tolist()},
+            "runs": {r.name: r.metrics for r in results},
+        }
+        by_name = {r.name: r for r in results}
+        reduction = None
+        if "tremor_passive" in by_name and "tremor_active" in by_name:
+            passive = np.array(by_name["tremor_passive"].metrics["tremor_band_power"])
+            active = np.array(by_name["tremor_active"].metrics["tremor_band_power"])
+            reduction = (passive / active).tolist()
+            metrics["tremor_band_power_reduction"] = reduction
+        written.append(cli.write_json_atomic(out.file("metrics.json"), metrics))
+        written += figures(config, ident, results, out)
+        print(f"\n{PROG}: tracking error q − r [rad], tremor-band ({TREMOR_BAND_HZ[0]:g}–{TREMOR_BAND_HZ[1]:g} Hz) "
+              f"error power [rad²]; BMFLC {config.bmflc}, noise {config.noise_model if config.noise else 'off'}")
+        print(cli.format_table(summary_rows(results)))
+        im = ident.metrics
+        print(f"\nEKF after the {config.identification:g}-s identification: alignment error "
+              f"{im['ekf_alignment_error_deg']:.3f} deg, l11 {im['ekf_l11_error_mm']:.3f} mm, "
+              f"l12 {im['ekf_l12_error_mm']:.3f} mm, c_w {im['ekf_cw']:.3f} (two-joint wrist: {TRUE_CW})")
+        if reduction is not None:
+            print(f"active suppression (BMFLC {config.bmflc}) divides the tremor-band error power by "
+                  f"{reduction[0]:.2f} (RUD) and {reduction[1]:.2f} (FE) against the passive case")
+        print(f"\noutputs in {out.path.resolve()}")
+        for f in written:
+            print(f"  {Path(f).name}")
+        print("wall time: identification " + f"{ident.wall_time:.1f} s, "
+              + ", ".join(f"{r.name} {r.wall_time:.1f} s" for r in results))
+    return 0
