@@ -240,8 +240,8 @@ class IORACController:
         if B is None:
             u, u_fb = tau_model + tau_fb, tau_fb
         else:
-            u = np.linalg.solve(B, tau_model + tau_fb)
-            u_fb = np.linalg.solve(B, tau_fb)
+            both = np.linalg.solve(B, np.column_stack((tau_model + tau_fb, tau_fb)))
+            u, u_fb = both[:, 0], both[:, 1]
         lyapunov = 0.5 * kinetic + 0.5 * eps @ g.K3 @ eps
         extras = {"xi": xi, "tracking_error": eps, "lyapunov": lyapunov}
         if g.adapt and len(self.theta):

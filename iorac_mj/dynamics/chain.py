@@ -125,9 +125,16 @@ class ChainDynamics:
         self._points: list[tuple[int, np.ndarray]] = []
         self._point_index: dict[tuple, int] = {}
         self._term_point = np.array([self._add_point(t.body_id, t.offset) for t in self.terms], dtype=int)
+        # A load's Jacobian comes from a reference point on its body: a term's point when
+        # the body has one (no extra MuJoCo call), else the body origin.
         self._load_bodies = sorted({p.body_id for p in self.loads})
-        self._load_body_point = {b: self._add_point(b, np.zeros(3)) for b in self._load_bodies}
-        self._load_offsets = np.array([p.offset for p in self.loads]).reshape(-1, 3)
+        self._load_body_point = {}
+        for b in self._load_bodies:
+            existing = [i for i, (body, _) in enumerate(self._points) if body == b]
+            self._load_body_point[b] = existing[0] if existing else self._add_point(b, np.zeros(3))
+        self._load_offsets = np.array(
+            [p.offset - self._points[self._load_body_point[p.body_id]][1] for p in self.loads]
+        ).reshape(-1, 3)
 
         n_points = len(self._points)
         # Stacked [Jv; Jω] per point; jacp/jacr (and their derivatives) are views of it,
@@ -331,7 +338,7 @@ class ChainDynamics:
             return self._load_z
         pts = self._load_pts
         R = self.rotation[self._load_body_ids]
-        d = (R @ self._load_offsets[:, :, None])[:, :, 0]  # world offsets from the body origin
+        d = (R @ self._load_offsets[:, :, None])[:, :, 0]  # world offsets from the reference points
         Jw = self.jacr[pts]
         # z row of Jv(o) − [d]× Jω :  Jv_z(o) − (d_x Jω_y − d_y Jω_x)
         self._load_z = self.jacp[pts, 2, :] - (d[:, 0:1] * Jw[:, 1, :] - d[:, 1:2] * Jw[:, 0, :])
