@@ -212,7 +212,11 @@ def print_summary(out_dir: Path, title: str, rows: Sequence[dict[str, Any]], fil
     print(format_table(rows, columns))
     print(f"\noutputs in {out_dir.resolve()}")
     for f in files:
-        print(f"  {Path(f).name}")
+        path = Path(f).resolve()
+        try:
+            print(f"  {path.relative_to(out_dir.resolve())}")
+        except ValueError:
+            print(f"  {path}")
 
 
 def run_main(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None = None) -> int:

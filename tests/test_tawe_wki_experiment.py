@@ -26,7 +26,7 @@ def two_runs(tmp_path_factory):
 def test_outputs_and_metrics(two_runs):
     out = two_runs[0]
     for name in ("identification.npz", "tremor_passive.npz", "tremor_active.npz", "metrics.json",
-                 "fig6_errors.png", "wki_estimates.png", "tremor_spectrum.png"):
+                 "figures/fig6_errors.png", "figures/wki_estimates.png", "figures/tremor_spectrum.png"):
         assert (out / name).is_file(), name
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["config"]["bmflc"] == "study" and metrics["config"]["noise_model"] == "advancing"

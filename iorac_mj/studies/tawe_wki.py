@@ -411,7 +411,7 @@ def figures(config: WkiConfig, ident: RunResult, results: Sequence[RunResult], o
         ax.legend(loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
-    written.append(cli.save_figure_atomic(fig, out.file("fig6_errors.png")))
+    written.append(cli.save_figure_atomic(fig, out.file("figures/fig6_errors.png")))
 
     # EKF estimates against truth: identification, then the first control case
     follow = results[0].arrays
@@ -438,7 +438,7 @@ def figures(config: WkiConfig, ident: RunResult, results: Sequence[RunResult], o
         ax.axvline(ident.arrays["t"][-1], color="grey", lw=0.6)
     axes[-1].set_xlabel(f"t [s] (identification, then run '{results[0].name}'; dashed: true)")
     fig.tight_layout()
-    written.append(cli.save_figure_atomic(fig, out.file("wki_estimates.png")))
+    written.append(cli.save_figure_atomic(fig, out.file("figures/wki_estimates.png")))
 
     by_name = {r.name: r for r in results}
     if "tremor_passive" in by_name and "tremor_active" in by_name:
@@ -463,7 +463,7 @@ def figures(config: WkiConfig, ident: RunResult, results: Sequence[RunResult], o
             ax.set_title(("RUD", "FE")[i], fontsize=9)
             ax.legend(fontsize=7)
         fig.tight_layout()
-        written.append(cli.save_figure_atomic(fig, out.file("tremor_spectrum.png")))
+        written.append(cli.save_figure_atomic(fig, out.file("figures/tremor_spectrum.png")))
     return written
 
 
@@ -574,7 +574,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{reduction[0]:.2f} (RUD) and {reduction[1]:.2f} (FE) against the passive case")
         print(f"\noutputs in {out.path.resolve()}")
         for f in written:
-            print(f"  {Path(f).name}")
+            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
         print("wall time: identification " + f"{ident.wall_time:.1f} s, "
               + ", ".join(f"{r.name} {r.wall_time:.1f} s" for r in results))
     return 0

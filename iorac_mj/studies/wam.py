@@ -396,7 +396,7 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
         axes[-1, 1].set_xlabel("t [s]")
         fig.suptitle(f"{c}: reference vs response (true joint angles, test model)")
         fig.tight_layout()
-        files.append(save_figure_atomic(fig, out.file(f"joints_{c}.png")))
+        files.append(save_figure_atomic(fig, out.file(f"figures/joints_{c}.png")))
 
     # end-effector path reconstructed by FK
     model = wam.load_model(wam.NOMINAL, timestep=cfg.timestep)
@@ -418,7 +418,7 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
         ax.set_title(f"tool path by FK ({setting})")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    files.append(save_figure_atomic(fig, out.file("end_effector_path.png")))
+    files.append(save_figure_atomic(fig, out.file("figures/end_effector_path.png")))
 
     # M(1,1) over joints 1 and 2 (others at the path's start), nominal model
     import mujoco
@@ -443,7 +443,7 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
     ax.set_ylabel("q2 [rad]")
     ax.set_zlabel("M(1,1) [kg m^2]")
     ax.set_title(f"M(1,1) (armature incl.), q3..q7 at the path start; EKF m11 = {tuning.m11:.3f}")
-    files.append(save_figure_atomic(fig, out.file("m11_surface.png")))
+    files.append(save_figure_atomic(fig, out.file("figures/m11_surface.png")))
 
     # EKF
     r = results.get("computed_torque/noisy")
@@ -463,7 +463,7 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
         axes[1].legend(fontsize=8)
         fig.suptitle("joint-1 EKF (computed torque, noisy setting), first 2 s")
         fig.tight_layout()
-        files.append(save_figure_atomic(fig, out.file("ekf_joint1.png")))
+        files.append(save_figure_atomic(fig, out.file("figures/ekf_joint1.png")))
 
     # error table
     keys = [k for k in (f"{c}/{s}" for c in CONTROLLERS for s in SETTINGS) if k in results]
@@ -477,5 +477,5 @@ def _figures(out, cfg, ref, tuning, results) -> list[Path]:
     tab.set_fontsize(8)
     ax.set_title("JAE per joint and TAE [rad], test model")
     fig.tight_layout()
-    files.append(save_figure_atomic(fig, out.file("error_table.png")))
+    files.append(save_figure_atomic(fig, out.file("figures/error_table.png")))
     return files
