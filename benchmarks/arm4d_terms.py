@@ -44,14 +44,14 @@ def main(n: int = 5000) -> None:
             model.regressor(zeta, zeta_dot)
 
         def control_terms():
+            # the closed loop's hot path: one fused pass (compensation, Φ, ξᵀMξ)
             model.update(q, qd)
-            model.compensation(zeta, zeta_dot)
-            model.regressor(zeta, zeta_dot)
+            model.control_terms(zeta, zeta_dot, zeta)
 
         us = per_call(terms, n)
         us2 = per_call(control_terms, n)
         print(f"terms M, C, gravity, Phi (fidelity {fidelity:9s}) {us:8.1f} µs  {us / step_us:5.2f}x")
-        print(f"  as used per tick (vector M zd + C z, Phi)  {us2:8.1f} µs  {us2 / step_us:5.2f}x")
+        print(f"  as used per tick (update + control_terms)   {us2:8.1f} µs  {us2 / step_us:5.2f}x")
 
 
 if __name__ == "__main__":
