@@ -381,7 +381,12 @@ def simulate(
             p_before = controller.parameters
             tick = k >= first_tick and (k - first_tick) % control_every == 0
             if tick:
-                out = controller.compute(meas, ref)
+                try:
+                    out = controller.compute(meas, ref)
+                except SimulationError:
+                    raise
+                except UserError as exc:  # e.g. no closed pose for the measured state
+                    raise SimulationError(t, "controller", f"failed: {exc}") from exc
                 u = np.asarray(out.u, dtype=float)
                 u_fb = np.asarray(out.u_feedback, dtype=float)
                 extras = out.extras

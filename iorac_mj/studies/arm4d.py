@@ -29,6 +29,7 @@ from iorac_mj.paths import MJCF_DIR
 from iorac_mj.robots import arm4d_params as P
 from iorac_mj.robots import arm4d_terms as T
 from iorac_mj.sim import ArrayRecorder, Reference, sample_count, simulate
+from iorac_mj.studies.metrics import window_stats
 from iorac_mj.trajectories import harmonic_reference, random_harmonic, read_reference_csv, sample_times
 
 SCENARIOS = ("link4", "link34", "disturbance")
@@ -188,22 +189,15 @@ def config_dict(config: Arm4DConfig) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- metrics
-def _window_stats(err: np.ndarray, mask: np.ndarray) -> dict[str, list[float]]:
-    e = err[mask]
-    if e.size == 0:
-        return {"rms": [math.nan] * err.shape[1], "max": [math.nan] * err.shape[1]}
-    return {"rms": np.sqrt(np.mean(e**2, axis=0)).tolist(), "max": np.max(np.abs(e), axis=0).tolist()}
-
-
 def run_metrics(config: Arm4DConfig, a: dict[str, np.ndarray]) -> dict[str, Any]:
     t = a["t"]
     err = a["q"] - a["ref"]
     duration = t[-1]
     out: dict[str, Any] = {
         "tracking_error": {
-            "whole_run": _window_stats(err, np.ones_like(t, bool)),
-            "first_10s": _window_stats(err, t <= 10.0),
-            "last_10_percent": _window_stats(err, t >= 0.9 * duration),
+            "whole_run": window_stats(err, np.ones_like(t, bool)),
+            "first_10s": window_stats(err, t <= 10.0),
+            "last_10_percent": window_stats(err, t >= 0.9 * duration),
         }
     }
     theta = a["p_hat"][-1]

@@ -23,6 +23,7 @@ from iorac_mj.errors import ConfigError
 from iorac_mj.paths import MJCF_DIR
 from iorac_mj.robots import tawe
 from iorac_mj.sim import ArrayRecorder, ControlOutput, Measurement, Reference, ReferenceSample, sample_count, simulate
+from iorac_mj.studies.metrics import window_stats
 from iorac_mj.trajectories import harmonic_reference, random_harmonic, read_reference_csv, sample_times
 
 DEFAULT_DURATION = 60.0
@@ -191,13 +192,6 @@ def run_one(
 
 
 # --------------------------------------------------------------------------- metrics
-def _stats(err: np.ndarray, mask: np.ndarray) -> dict[str, list[float]]:
-    e = err[mask]
-    if e.size == 0:
-        return {"rms": [math.nan] * err.shape[1], "max": [math.nan] * err.shape[1]}
-    return {"rms": np.sqrt(np.mean(e**2, axis=0)).tolist(), "max": np.max(np.abs(e), axis=0).tolist()}
-
-
 def run_metrics(res: RunResult) -> dict[str, Any]:
     a = res.arrays
     t = a["t"]
@@ -207,9 +201,9 @@ def run_metrics(res: RunResult) -> dict[str, Any]:
     return {
         "axes": ["q_RUD", "q_FE"],
         "tracking_error": {
-            "whole_run": _stats(err, np.ones_like(t, bool)),
-            "after_10s": _stats(err, t >= 10.0),
-            "last_10_percent": _stats(err, t >= 0.9 * t[-1]),
+            "whole_run": window_stats(err, np.ones_like(t, bool)),
+            "after_10s": window_stats(err, t >= 10.0),
+            "last_10_percent": window_stats(err, t >= 0.9 * t[-1]),
         },
         "max_abs_u_tawe": np.max(np.abs(a["u"][:, 2:]), axis=0).tolist(),
         "closure_max": res.closure,

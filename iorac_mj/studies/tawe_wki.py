@@ -55,6 +55,7 @@ from iorac_mj.paths import MJCF_DIR
 from iorac_mj.estimation.imu_noise import NOISE_MODELS, ORIGINAL_FROZEN_TIME, ORIGINAL_IDENTIFICATION_OFFSET, ImuNoise
 from iorac_mj.estimation.wki import WkiObserver, WkiSnapshot, write_wrist_kinematics
 from iorac_mj.robots import tawe
+from iorac_mj.studies.tawe import TaweTorqueController
 from iorac_mj.sim import ArrayRecorder, ControlOutput, Measurement, Reference, ReferenceSample, sample_count, simulate
 from iorac_mj.trajectories import HarmonicSignal, harmonic_reference, random_harmonic, read_reference_csv
 
@@ -258,28 +259,18 @@ class WkiIORACModel:
         return self.base.disturbance_jacobian()
 
 
-class TaweInputs:
+class TaweInputs(TaweTorqueController):
     """IO-RAC's two TAWE torques → the plant input ``[u_RUD, u_FE, u_w1, u_w2]`` (human 0),
     with the EKF estimates added to the extras."""
 
     def __init__(self, inner: IORACController, observer: LoggingObserver):
-        self.inner = inner
+        super().__init__(inner)
         self.observer = observer
-        self.parameter_names = inner.parameter_names
-
-    @property
-    def parameters(self) -> np.ndarray:
-        return self.inner.parameters
-
-    def reset(self, measurement: Measurement) -> None:
-        self.inner.reset(measurement)
 
     def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
-        out = self.inner.compute(measurement, ref)
-        extras = dict(out.extras)
-        extras.update(wki_extras(self.observer))
-        zero = np.zeros(2)
-        return ControlOutput(np.concatenate((zero, out.u)), np.concatenate((zero, out.u_feedback)), extras)
+        out = super().compute(measurement, ref)
+        out.extras = {**out.extras, **wki_extras(self.observer)}
+        return out
 
 
 def gains(config: WkiConfig, n_bmflc: int) -> IORACGains:
