@@ -10,7 +10,6 @@ import argparse
 import time
 
 import mujoco
-import numpy as np
 
 from iorac_mj.robots import arm4d
 from iorac_mj.robots import arm4d_params as P

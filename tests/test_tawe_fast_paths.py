@@ -20,13 +20,9 @@ import pytest
 from iorac_mj.robots import tawe
 from iorac_mj.sim import Measurement
 from iorac_mj.studies import tawe as study
+from _tawe_common import rel_err
 
 REL = 1e-12
-
-
-def rel_err(actual, expected) -> float:
-    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
-    return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
 
 
 @pytest.fixture(scope="module")

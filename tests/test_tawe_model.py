@@ -15,11 +15,9 @@ truncation error at h = 2 ms — it scales as h⁴ — and is checked at 2e-5.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import replace
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -27,14 +25,8 @@ import pytest
 
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.robots import tawe
+from _tawe_common import FIXTURE, SAMPLES, rel_err
 
-FIXTURE = json.loads((Path(__file__).parent / "fixtures" / "tawe_dynamics.json").read_text())
-SAMPLES = FIXTURE["samples"]
-
-
-def rel_err(actual, expected) -> float:
-    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
-    return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
 
 
 @pytest.fixture(scope="module")

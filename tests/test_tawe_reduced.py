@@ -9,9 +9,7 @@ this file (independent checks of analytic derivatives) use central steps of 1e-6
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -19,16 +17,10 @@ import pytest
 
 from iorac_mj.dynamics.reduced import reduce_dynamics
 from iorac_mj.robots import tawe
+from _tawe_common import SAMPLES, rel_err
 
-FIXTURE = json.loads((Path(__file__).parent / "fixtures" / "tawe_dynamics.json").read_text())
-SAMPLES = FIXTURE["samples"]
 REL = 1e-6
 EPS = 1e-6
-
-
-def rel_err(actual, expected) -> float:
-    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
-    return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
 
 
 @pytest.fixture(scope="module")

@@ -74,7 +74,7 @@ def test_feedforward_torque_is_inverse_dynamics_plus_feedback():
 
 
 def test_pid_filtered_derivative_and_anti_windup():
-    n, ts = 1, 1e-3
+    ts = 1e-3
     gains = PIDGains(kp=0.0, ki=0.0, kd=1.0, n_filter=50.0)
     pid = DecentralizedPID(gains, ts)
     slope = 0.3

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import mujoco
 import numpy as np
@@ -34,6 +34,9 @@ import numpy as np
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.paths import MJCF_DIR, STL_DIR, cad_mesh_dir
 from iorac_mj.sim import Measurement
+
+if TYPE_CHECKING:  # for annotations only; the functions import it where they use it
+    from iorac_mj.dynamics.reduced import ClosedChain
 
 # ---------------------------------------------------------------------------------------
 # Names

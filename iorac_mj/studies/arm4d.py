@@ -464,7 +464,7 @@ def run_experiment(scenario: str, argv: Sequence[str] | None = None) -> int:
         print(f"\noutputs in {out.path.resolve()}")
         for f in written:
             print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
-        print(f"wall time: " + ", ".join(f"{r.controller} {r.wall_time:.1f} s" for r in results))
+        print("wall time: " + ", ".join(f"{r.controller} {r.wall_time:.1f} s" for r in results))
     return 0
 
 

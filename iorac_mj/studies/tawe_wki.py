@@ -39,7 +39,6 @@ EKF estimates and truths in /control diagnostics), ``<case>.mp4`` (``--video``),
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path

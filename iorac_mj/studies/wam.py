@@ -26,7 +26,7 @@ from typing import Sequence
 import numpy as np
 
 from iorac_mj import kinematics as kin_mod
-from iorac_mj.cli import (OutputDir, common_parser, default_out_dir, print_summary, run_main,
+from iorac_mj.cli import (OutputDir, common_parser, default_out_dir, print_summary,
                           save_figure_atomic, write_json_atomic, write_npz_atomic)
 from iorac_mj.control._common import PIDGains
 from iorac_mj.control.computed_torque import STUDY_KD, STUDY_KP, ComputedTorque
