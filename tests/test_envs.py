@@ -63,3 +63,15 @@ def test_unknown_names():
         envs.load("hand", "track")
     with pytest.raises(ValueError, match="unknown task"):
         envs.load("arm4d", "juggle")
+
+
+@pytest.mark.parametrize("name, nq", [("arm4d", 4), ("wam", 7), ("tawe", None)])
+def test_robot_registry(name, nq):
+    from iorac_mj import robots
+
+    model = robots.load(name)
+    assert model.opt.timestep > 0
+    if nq is not None:
+        assert model.nq == nq
+    with pytest.raises(ValueError, match="unknown robot"):
+        robots.load("hand")
