@@ -30,7 +30,6 @@ from iorac_mj.dynamics.chain import (
     BodyTerm,
     ChainDynamics,
     PointLoad,
-    cross_axis,
     inertial_regressor,
     tetrahedron_regressor,
 )
@@ -230,29 +229,35 @@ class AdaptiveChainModel:
             return compensation, self.regressor(zeta, zeta_dot), xMx
         # regressor of the uncertain bodies (their points are among the chain's points)
         u = self._unc_slot
-        Ju = J[u]
+        return compensation, self._batched_rows(J[u], acc[u], A[u, 3:, 1], A[u, 3:, 2]), xMx
+
+    def _batched_rows(self, Ju: np.ndarray, acc: np.ndarray, bw: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Φ of all uncertain bodies at once (same inertia basis): the rows of
+        :func:`inertial_regressor` + :func:`tetrahedron_regressor` in ``layout`` order, from
+        each body's [Jv; Jω] ``Ju`` (B, 6, n), ``acc`` = J ζ̇ + J̇ ζ (B, 6), ``bw`` = Jω ζ and
+        ``omega`` = Jω q̇ (B, 3)."""
+        ch = self.chain
         R = ch.rotation[self._rot_body]
-        B, k = len(u), self._k
+        B, k = len(Ju), self._k
         local = self._local_buf
-        aw_u = acc[u, 3:]
-        local[:, 0] = (acc[u, None, :3] @ Ju[:, :3])[:, 0]
-        bw_u = A[u, 3:, 1]
+        local[:, 0] = (acc[:, None, :3] @ Ju[:, :3])[:, 0]
+        aw = acc[:, 3:]
         if self._diagonal_basis:
             # Eʷ_j = r_j r_jᵀ (r_j: column j of R), so Eʷ_j a = r_j (r_j · a)
             Rt = R.transpose(0, 2, 1)
-            Ea = Rt * (Rt @ aw_u[:, :, None])
-            Eb = Rt * (Rt @ bw_u[:, :, None])  # (B, k=3, 3)
+            Ea = Rt * (Rt @ aw[:, :, None])
+            Eb = Rt * (Rt @ bw[:, :, None])  # (B, k=3, 3)
         else:
             Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
-            Ea = (Ew @ aw_u[:, None, :, None])[..., 0]  # (B,k,3)
-            Eb = (Ew @ bw_u[:, None, :, None])[..., 0]
+            Ea = (Ew @ aw[:, None, :, None])[..., 0]  # (B,k,3)
+            Eb = (Ew @ bw[:, None, :, None])[..., 0]
         # + ω × Eʷ Jω ζ, row by row: (Eb [ω]×ᵀ) = −Eb [ω]×
-        Ea -= Eb @ skew_rows(A[u, 3:, 2])
+        Ea -= Eb @ skew_rows(omega)
         local[:, 1 : 1 + k] = Ea @ Ju[:, 3:]
         load_rows = ch.gravity * ch.load_z_jacobians()[self._unc_load_idx]
         local[:, 0] += load_rows[:, 3]
         local[:, 1 + k :] = load_rows[:, :3] - load_rows[:, 3:4]
-        return compensation, local.reshape(B * (k + 4), ch.nv)[self._flat_layout], xMx
+        return local.reshape(B * (k + 4), ch.nv)[self._flat_layout]
 
     def mass_quadratic(self, v: np.ndarray) -> float:
         """``vᵀ M̂ v``."""
@@ -276,25 +281,9 @@ class AdaptiveChainModel:
         return out
 
     def _regressor_batched(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
-        """All uncertain bodies at once (same inertia basis): the same rows as
-        :func:`inertial_regressor` + :func:`tetrahedron_regressor`, fewer numpy calls."""
         chain = self.chain
         pts = self._unc_points
-        Jv, Jw = chain.jacp[pts], chain.jacr[pts]
-        Jv_dot, Jw_dot = chain.jacp_dot[pts], chain.jacr_dot[pts]
-        R = chain.rotation[self._rot_body]  # (B,3,3)
-        B, k = len(pts), self._k
-        local = np.empty((B, k + 4, chain.nv))
-        local[:, 0] = np.einsum("bin,bi->bn", Jv, Jv @ zeta_dot + Jv_dot @ zeta)
-        omega = Jw @ chain.qd  # (B,3)
-        a = Jw @ zeta_dot + Jw_dot @ zeta
-        bvec = Jw @ zeta
-        Ew = R[:, None] @ self._basis[None] @ R.transpose(0, 2, 1)[:, None]  # (B,k,3,3)
-        Ea = (Ew @ a[:, None, :, None])[..., 0]  # (B,k,3)
-        Eb = (Ew @ bvec[:, None, :, None])[..., 0]
-        Ea += cross_axis(np.broadcast_to(omega[:, None, :], Eb.shape), Eb, axis=-1)
-        local[:, 1 : 1 + k] = Ea @ Jw
-        load_rows = chain.gravity * chain.load_z_jacobians()[self._unc_load_idx]  # (B,4,n)
-        local[:, 0] += load_rows[:, 3]
-        local[:, 1 + k :] = load_rows[:, :3] - load_rows[:, 3:4]
-        return local.reshape(B * (k + 4), chain.nv)[self._flat_layout]
+        Ju = chain.jac[pts]
+        acc = Ju @ zeta_dot + chain.jac_dot[pts] @ zeta
+        Jw = Ju[:, 3:]
+        return self._batched_rows(Ju, acc, Jw @ zeta, Jw @ chain.qd)

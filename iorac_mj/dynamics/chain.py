@@ -91,6 +91,10 @@ class ChainDynamics:
         damping: (nv,) viscous joint damping [N·m·s/rad] for :meth:`damping_force`.
         jdot: ``"exact"`` (mj_jacDot) or ``"forward"`` (forward difference along q̇).
         fd_step: forward-difference step h [s].
+
+    ``terms`` and ``loads`` keep the description given at construction; the current masses
+    and inertias (after :meth:`set_term` / :meth:`set_load_mass`) live in the arrays the
+    terms are computed from.
     """
 
     def __init__(
@@ -193,12 +197,10 @@ class ChainDynamics:
         self._Iw = None
         if mass is not None:
             self._pt_mass[slot] += float(mass) - self._term_mass[index]
-            self.terms[index].mass = float(mass)
             self._term_mass[index] = float(mass)
         if inertia is not None:
             inertia = np.asarray(inertia, float)
             self._pt_inertia[slot] += inertia - self._term_inertia[index]
-            self.terms[index].inertia = inertia
             self._term_inertia[index] = inertia
 
     def set_load_mass(self, index: int | Sequence[int], mass: float | np.ndarray) -> None:
