@@ -210,11 +210,17 @@ def print_summary(out_dir: Path, title: str, rows: Sequence[dict[str, Any]], fil
     """Print the metrics table and where the outputs are."""
     print(f"\n{title}")
     print(format_table(rows, columns))
-    print(f"\noutputs in {out_dir.resolve()}")
+    print_outputs(out_dir, files)
+
+
+def print_outputs(out_dir: Path, files: Iterable[Path]) -> None:
+    """Print the output folder and the files written in it (relative to it)."""
+    root = Path(out_dir).resolve()
+    print(f"\noutputs in {root}")
     for f in files:
         path = Path(f).resolve()
         try:
-            print(f"  {path.relative_to(out_dir.resolve())}")
+            print(f"  {path.relative_to(root)}")
         except ValueError:
             print(f"  {path}")
 

@@ -318,9 +318,9 @@ def simulate(
     observe: Callable[[Measurement], None] | None = None,
     reset: bool = True,
 ) -> None:
-    """Run ``controller`` on ``plant`` along ``reference`` for ``reference.n_samples``
-    samples (``n_samples - 1`` plant steps after the first sample... the last sample is
-    recorded and not stepped past).
+    """Run ``controller`` on ``plant`` along ``reference``: ``reference.n_samples`` samples
+    with a plant step between consecutive ones (the last sample is recorded, not stepped
+    past).
 
     Args:
         control_every: controller period in plant steps (2 -> 250 Hz on a 500 Hz plant).

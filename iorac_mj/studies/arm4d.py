@@ -461,9 +461,7 @@ def run_experiment(scenario: str, argv: Sequence[str] | None = None) -> int:
         if scenario != "disturbance":
             print("\nparameter estimates at the end of the run")
             print(cli.format_table(estimate_rows(results[0])))
-        print(f"\noutputs in {out.path.resolve()}")
-        for f in written:
-            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
+        cli.print_outputs(out.path, written)
         print("wall time: " + ", ".join(f"{r.controller} {r.wall_time:.1f} s" for r in results))
     return 0
 

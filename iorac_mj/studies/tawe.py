@@ -326,8 +326,6 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
         print(f"\nloop closure (max): {closure.get('position', math.nan):.2e} m, {closure.get('rotation', math.nan):.2e} rad")
         for line in mesh_log:
             print(line)
-        print(f"\noutputs in {out.path.resolve()}")
-        for f in written:
-            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
+        cli.print_outputs(out.path, written)
         print(f"wall time: {res.wall_time:.1f} s (real-time factor {res.metrics['real_time_factor']:.2f})")
     return 0

@@ -562,9 +562,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if reduction is not None:
             print(f"active suppression (BMFLC {config.bmflc}) divides the tremor-band error power by "
                   f"{reduction[0]:.2f} (RUD) and {reduction[1]:.2f} (FE) against the passive case")
-        print(f"\noutputs in {out.path.resolve()}")
-        for f in written:
-            print(f"  {Path(f).resolve().relative_to(out.path.resolve())}")
+        cli.print_outputs(out.path, written)
         print("wall time: identification " + f"{ident.wall_time:.1f} s, "
               + ", ".join(f"{r.name} {r.wall_time:.1f} s" for r in results))
     return 0
