@@ -29,6 +29,7 @@ import numpy as np
 
 from iorac_mj.errors import ConfigError
 from iorac_mj.paths import MJCF_DIR
+from iorac_mj.robots.inertial import LinkInertial
 
 N_JOINTS = 7
 JOINT_NAMES: tuple[str, ...] = tuple(f"j{i}" for i in range(1, 8))
@@ -52,27 +53,6 @@ TORQUE_LIMITS = np.array([62.6, 84.2, 50.1, 26.8, 6.9, 6.9, 1.36])
 HOME_POSE = np.array(
     [[0.0, -1.0, 0.0, 0.61], [1.0, 0.0, 0.0, 0.72], [0.0, 0.0, 1.0, 2.376], [0.0, 0.0, 0.0, 1.0]]
 )
-
-
-@dataclass(frozen=True)
-class LinkInertial:
-    """Inertial of one moving link, in its DH frame i (spec §5.1).
-
-    Attributes:
-        mass: [kg].
-        com: (3,) centre of mass in DH frame i [m].
-        inertia: (6,) inertia about the COM, MuJoCo ``fullinertia`` order
-            (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) [kg m^2].
-    """
-
-    mass: float
-    com: tuple[float, float, float]
-    inertia: tuple[float, float, float, float, float, float]
-
-    def tensor(self) -> np.ndarray:
-        """The (3, 3) inertia tensor about the COM [kg m^2]."""
-        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
-        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 @dataclass(frozen=True)
