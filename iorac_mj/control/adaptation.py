@@ -22,7 +22,9 @@ Entries outside ``identified`` (e.g. the BMFLC amplitudes) keep a gradient law,
 :mod:`iorac_mj.control.bmflc_robust`) and leakage σ.
 
 Pieces: :class:`CascadeLowPass` (H), :class:`PolyhedralProjection` (exact projection onto
-{θ : Aθ ≥ b} in the P⁻¹ metric), :func:`tetrahedron_constraints` (Arm4D's uncertain bodies),
+{θ : Aθ ≥ b} in the P⁻¹ metric), :class:`PseudoInertiaProjection` (onto rigid bodies in
+standard parameters: pseudo-inertia J ⪰ 0, docs/arm4d.md A13.4),
+:func:`tetrahedron_constraints` (Arm4D's uncertain bodies),
 :func:`pivot_inertia_constraints` (TAWE's hand about the wrist centre),
 :class:`RobustAdaptation` (the law, used by :class:`~iorac_mj.control.iorac.IORACController`
 through its ``adaptation`` argument).
@@ -45,6 +47,7 @@ __all__ = [
     "ControlTermsIdentification",
     "IdentificationModel",
     "PolyhedralProjection",
+    "PseudoInertiaProjection",
     "RobustAdaptation",
     "RobustAdaptationConfig",
     "TetrahedronBody",
@@ -234,6 +237,124 @@ class PolyhedralProjection:
             if np.all(mu >= -1e-12 * (1.0 + np.abs(mu).max())) and np.all(A @ polished - b >= -scale):
                 return polished
         return theta
+
+
+class PseudoInertiaProjection:
+    """Projection onto Θ = {θ : J(θ_b) ⪰ ε 1 for every body b, A θ ≥ b} in the metric
+    (θ − x)ᵀ P⁻¹ (θ − x), for bodies in standard parameters θ_b = (m, h, I_O)
+    (:mod:`iorac_mj.dynamics.consistent`): J(θ_b) = [[½ tr(I_O) 1 − I_O, h], [hᵀ, m]] ⪰ 0
+    is the condition that θ_b is the inertia of a mass distribution (docs/arm4d.md A13.4).
+
+    Returns x itself when it is feasible (the usual tick). Otherwise a cutting-plane
+    solution: Θ is the intersection of the half-spaces uᵀ J(θ_b) u ≥ ε over unit vectors u
+    (each linear in θ), so x is projected (:class:`PolyhedralProjection`) onto the linear
+    rows plus the cuts of the eigenvectors u whose eigenvalue of J is below ε at the
+    current point, cuts accumulating until no eigenvalue is below ε − ``tol``. Every
+    iterate is the exact projection onto an outer approximation of Θ, so the distance only
+    grows towards the true projection's. The cuts aim at J ⪰ ε1; the guarantee is J ⪰ 0 up
+    to ``tol``: if ``max_cuts`` rounds leave an eigenvalue below −``tol``, the point is moved
+    along the segment to ``interior`` (a strictly feasible θ) until J ⪰ 0, so the returned
+    estimate is always physically consistent (and within ``tol`` of a fixed point).
+
+    Args:
+        bodies: per body the 10 positions of (m, hx, hy, hz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in θ.
+        n: size of θ.
+        A, b: extra linear rows A θ ≥ b (e.g. a mass bound and a bounding sphere).
+        interior: a strictly feasible θ (the fallback's end point).
+        margin: ε [kg·m²] of the eigenvalue condition.
+        tol: accepted eigenvalue shortfall below ε [kg·m²].
+        max_cuts: rounds of cuts per call.
+    """
+
+    def __init__(
+        self,
+        bodies: Sequence[Sequence[int]],
+        n: int,
+        A: np.ndarray,
+        b: np.ndarray,
+        interior: np.ndarray,
+        *,
+        margin: float = 1e-6,
+        tol: float = 1e-9,
+        max_cuts: int = 30,
+    ):
+        from iorac_mj.dynamics.consistent import pseudo_inertia_basis
+
+        self.bodies = [np.asarray(ix, int) for ix in bodies]
+        if any(ix.size != 10 for ix in self.bodies):
+            raise ConfigError("pseudo-inertia projection: each body needs 10 parameter positions")
+        self._n = int(n)
+        self.A = np.atleast_2d(np.asarray(A, float)).reshape(-1, self._n)
+        self.b = np.asarray(b, float).ravel()
+        self.interior = np.asarray(interior, float).ravel()
+        self.margin, self.tol, self.max_cuts = float(margin), float(tol), int(max_cuts)
+        self._basis = pseudo_inertia_basis()  # (10, 4, 4)
+        if self.min_eigenvalue(self.interior) <= self.margin or not np.all(
+            self.A @ self.interior - self.b > 0
+        ):
+            raise ConfigError("pseudo-inertia projection: the interior point is not strictly feasible")
+        self.active_calls = 0  # diagnostics: calls on which a constraint was active
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    def pseudo_inertias(self, theta: np.ndarray) -> np.ndarray:
+        """(B, 4, 4) J(θ_b) of every body."""
+        theta = np.asarray(theta, float)
+        return np.array([np.tensordot(theta[ix], self._basis, axes=1) for ix in self.bodies])
+
+    def min_eigenvalue(self, theta: np.ndarray) -> float:
+        """Smallest eigenvalue of any body's pseudo-inertia [kg·m²]."""
+        return float(min(np.linalg.eigvalsh(J)[0] for J in self.pseudo_inertias(theta)))
+
+    def feasible(self, theta: np.ndarray, tol: float = 1e-9) -> bool:
+        theta = np.asarray(theta, float)
+        linear_ok = bool(np.all(self.A @ theta - self.b >= -tol * (1.0 + np.abs(self.b))))
+        return linear_ok and self.min_eigenvalue(theta) >= -tol
+
+    def _cuts(self, theta: np.ndarray) -> list[np.ndarray]:
+        rows = []
+        for ix, J in zip(self.bodies, self.pseudo_inertias(theta), strict=True):
+            lam, U = np.linalg.eigh(J)
+            for k in np.flatnonzero(lam < self.margin - self.tol):
+                u = U[:, k]
+                row = np.zeros(self._n)
+                row[ix] = np.einsum("i,jik,k->j", u, self._basis, u)  # uᵀ J_j u
+                rows.append(row)
+        return rows
+
+    def __call__(self, x: np.ndarray, metric_inv: np.ndarray) -> np.ndarray:
+        """The projection of ``x``; ``metric_inv`` = P (n × n, SPD) or its diagonal (n,)."""
+        x = np.asarray(x, float)
+        if not np.all(np.isfinite(x)):
+            return x  # a diverged loop: the runner reports it at this sample
+        linear_ok = np.all(self.A @ x - self.b >= -1e-12 * (1.0 + np.abs(self.b)))
+        cuts = self._cuts(x)
+        if linear_ok and not cuts:
+            return x
+        self.active_calls += 1
+        rows, rhs = [self.A], [self.b]
+        theta = x
+        for _ in range(self.max_cuts):
+            if cuts:
+                rows.append(np.array(cuts))
+                rhs.append(np.full(len(cuts), self.margin))
+            theta = PolyhedralProjection(np.vstack(rows), np.concatenate(rhs))(x, metric_inv)
+            cuts = self._cuts(theta)
+            if not cuts:
+                break
+        if self.feasible(theta, self.tol):
+            return theta
+        # a small violation left: the feasible point nearest theta on the segment to the interior
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if self.feasible(theta + mid * (self.interior - theta), 0.0):
+                hi = mid
+            else:
+                lo = mid
+        return theta + hi * (self.interior - theta)
 
 
 @dataclass(frozen=True)

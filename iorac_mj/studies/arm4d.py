@@ -32,6 +32,7 @@ from iorac_mj.control.adaptation import (
     ADAPTATIONS,
     ControlTermsIdentification,
     PolyhedralProjection,
+    PseudoInertiaProjection,
     RobustAdaptation,
     RobustAdaptationConfig,
     TetrahedronBody,
@@ -42,6 +43,7 @@ from iorac_mj.errors import ConfigError
 from iorac_mj.interfaces import share_arrays
 from iorac_mj.paths import CAD_MESHES_ENV, cad_mesh_dir
 from iorac_mj.robots import arm4d as T
+from iorac_mj.robots.arm4d import identifiable as arm4d_ident
 from iorac_mj.robots.arm4d import params as P
 from iorac_mj.sim import ArrayRecorder, Recorder, Reference, sample_count, simulate
 from iorac_mj.studies.base import (
@@ -90,6 +92,7 @@ class Arm4DConfig:
     c1: float | None = None  # default: 4 without disturbance, 2 with
     theta0: str = "zero"  # or "true"
     adaptation: str = "study"  # or "robust" (docs/arm4d.md A12)
+    uncertain_body: str = "study"  # or "consistent" (rigid plant, docs/arm4d.md A13)
 
     def __post_init__(self) -> None:
         if self.adaptation not in ADAPTATIONS:
@@ -111,6 +114,7 @@ class Arm4DConfig:
                 raise ConfigError(f"unknown controller {c!r}; choose from {', '.join(CONTROLLERS)}")
         if self.theta0 not in ("zero", "true"):
             raise ConfigError(f"theta0 must be 'zero' or 'true', got {self.theta0!r}")
+        T.check_uncertain_body(self.uncertain_body, self.plant)
 
     @property
     def case(self) -> str:
@@ -139,8 +143,12 @@ def reference_for(config: Arm4DConfig, n_samples: int) -> Reference:
     return harmonic_reference(signal, t, REFERENCE_SCALE, P.Q_INIT, disturbance)
 
 
-def gamma_inv(case: str) -> np.ndarray:
-    """Diagonal of Γ⁻¹ (docs/arm4d.md A6)."""
+def gamma_inv(case: str, uncertain_body: str = "study") -> np.ndarray:
+    """Diagonal of Γ⁻¹ (docs/arm4d.md A6; consistent bodies: 2 on the mass, 0.2 on the
+    first moment and every inertia entry, docs/arm4d.md A13.5)."""
+    if uncertain_body == "consistent":
+        per_body = 2.0 * np.array([1.0] + [0.1] * 9)
+        return np.tile(per_body, 2 if case == "link34" else 1)
     if case == "link34":
         return 2.0 * np.array([1, 0.1, 0.1, 0.1, 1, 0.1, 0.1, 0.1, 1, 1, 1, 1, 1, 1], float)
     return 2.0 * np.array([1, 0.1, 0.1, 0.1, 1, 1, 1], float)
@@ -160,7 +168,7 @@ def gains_for(config: Arm4DConfig, controller: str) -> IORACGains:
         K3=2.0 * np.eye(4),
         c1=c1,
         c1_for_K2=2.0,
-        gamma_inv=gamma_inv(config.case),
+        gamma_inv=gamma_inv(config.case, config.uncertain_body),
         dt=2 * P.TIMESTEP,
         feedback=controller,
         adapt=config.adapt,
@@ -169,8 +177,10 @@ def gains_for(config: Arm4DConfig, controller: str) -> IORACGains:
 
 
 def build_controller(config: Arm4DConfig, controller: str, kin_model) -> IORACController:
-    model = T.build_controller_model(kin_model, config.case, config.fidelity, config.plant)
-    theta_true = T.theta_star(config.case)
+    model = T.build_controller_model(
+        kin_model, config.case, config.fidelity, config.plant, uncertain_body=config.uncertain_body
+    )
+    theta_true = T.theta_star(config.case, config.uncertain_body)
     theta0 = theta_true if config.theta0 == "true" else None
     gains = gains_for(config, controller)
     adaptation = None
@@ -179,7 +189,7 @@ def build_controller(config: Arm4DConfig, controller: str, kin_model) -> IORACCo
             gains.gamma_inv,
             gains.dt,
             ControlTermsIdentification(model),
-            projection=robust_projection(config.case),
+            projection=robust_projection(config.case, config.uncertain_body),
         )
     return IORACController(model, gains, theta0=theta0, true_parameters=theta_true, adaptation=adaptation)
 
@@ -189,9 +199,31 @@ def build_controller(config: Arm4DConfig, controller: str, kin_model) -> IORACCo
 ROBUST_BOUNDS = {"m_min": 0.0, "m_max": 20.0, "r_com": 0.5, "r_gyr": 0.6}
 
 
-def robust_projection(case: str) -> PolyhedralProjection:
-    """Θ of ``--adaptation robust`` for the study's θ (``link4``: 7 entries, ``link34``: 14):
-    :func:`~iorac_mj.control.adaptation.tetrahedron_constraints` with :data:`ROBUST_BOUNDS`."""
+def robust_projection(
+    case: str, uncertain_body: str = "study"
+) -> PolyhedralProjection | PseudoInertiaProjection:
+    """Θ of ``--adaptation robust``: for the study's θ (``link4``: 7 entries, ``link34``:
+    14) :func:`~iorac_mj.control.adaptation.tetrahedron_constraints` with
+    :data:`ROBUST_BOUNDS`; for consistent bodies (10 per body) the pseudo-inertia condition
+    J(θ_b) ⪰ 0 with m ≤ m_max and the body inside a sphere of radius r_gyr about the
+    link-frame origin (m r_gyr² ≥ ½ tr I_O = ∫|x|² dm), docs/arm4d.md A13.4."""
+    if uncertain_body == "consistent":
+        n_bodies = 2 if case == "link34" else 1
+        n = 10 * n_bodies
+        A = np.zeros((2 * n_bodies, n))
+        b = np.zeros(2 * n_bodies)
+        interior = np.zeros(n)
+        r2 = ROBUST_BOUNDS["r_gyr"] ** 2
+        for k in range(n_bodies):
+            o = 10 * k
+            A[2 * k, o], b[2 * k] = -1.0, -ROBUST_BOUNDS["m_max"]  # m ≤ m_max
+            A[2 * k + 1, o], A[2 * k + 1, o + 4 : o + 7] = r2, -0.5  # m r² − ½ tr I_O ≥ 0
+            # 1 kg, uniform ball of radius r_gyr/2 at the origin: strictly inside Θ
+            interior[o] = 1.0
+            interior[o + 4 : o + 7] = 0.4 * r2 / 4.0
+        return PseudoInertiaProjection(
+            [range(10 * k, 10 * k + 10) for k in range(n_bodies)], n, A, b, interior
+        )
     if case == "link34":
         bodies = [
             TetrahedronBody((0, 1, 2, 3, 8, 9, 10), P.UNCERTAIN_LINK3.vertices, **ROBUST_BOUNDS),
@@ -208,7 +240,14 @@ def adaptation_record(config: Arm4DConfig) -> dict[str, Any]:
     """What metrics.json's config says about the update law (new keys of issue 16)."""
     out: dict[str, Any] = {"adaptation": config.adaptation}
     if config.adaptation == "robust":
-        out["robust_adaptation"] = {**RobustAdaptationConfig().as_dict(), "projection": dict(ROBUST_BOUNDS)}
+        projection: dict[str, Any] = dict(ROBUST_BOUNDS)
+        if config.uncertain_body == "consistent":
+            projection = {
+                "set": "pseudo-inertia",
+                "m_max": ROBUST_BOUNDS["m_max"],
+                "r_bound": ROBUST_BOUNDS["r_gyr"],
+            }
+        out["robust_adaptation"] = {**RobustAdaptationConfig().as_dict(), "projection": projection}
     return out
 
 
@@ -218,6 +257,8 @@ def log_options(config: Arm4DConfig) -> dict[str, Any]:
     d = config_dict(config)
     if config.adaptation == "study":
         d.pop("adaptation")
+    if config.uncertain_body == "study":
+        d.pop("uncertain_body")
     return d
 
 
@@ -250,7 +291,7 @@ def run_one(
         first_tick=1 if config.fidelity == "original" else 0,
         recorders=share_arrays(arrays, recorders),
         name=f"arm4d {config.scenario} {controller_name}",
-        true_parameters=T.theta_star(config.case),
+        true_parameters=T.theta_star(config.case, config.uncertain_body),
         options=log_options(config),
         progress=progress,
     )
@@ -286,13 +327,14 @@ def run_metrics(config: Arm4DConfig, a: dict[str, np.ndarray]) -> dict[str, Any]
         }
     }
     theta = a["p_hat"][-1]
-    theta_true = T.theta_star(config.case)
+    ub = config.uncertain_body
+    theta_true = T.theta_star(config.case, ub)
     names = list(a["p_names"])
     out["parameters"] = {
         n: {"estimate": float(e), "true": float(tt), "error": float(e - tt)}
         for n, e, tt in zip(names, theta, theta_true, strict=False)
     }
-    coms = T.estimated_com(theta, config.case)
+    coms = T.estimated_com(theta, config.case, ub)
     out["unknown_body_com"] = {
         f"link{k}": {
             "estimate": v.tolist(),
@@ -301,7 +343,7 @@ def run_metrics(config: Arm4DConfig, a: dict[str, np.ndarray]) -> dict[str, Any]
         }
         for k, v in coms.items()
     }
-    if config.case == "link34":
+    if config.case == "link34" and ub == "study":
         th, ts = theta, theta_true
         # identifiable combinations (paper Eq. 22): I4yy−I4zz, I3yy+I4zz, I3zz+I4zz
         combos = {
@@ -313,7 +355,7 @@ def run_metrics(config: Arm4DConfig, a: dict[str, np.ndarray]) -> dict[str, Any]
             k: {"estimate": float(e), "true": float(v), "error": float(e - v)} for k, (e, v) in combos.items()
         }
     theta0 = theta_true if config.theta0 == "true" else np.zeros_like(theta_true)
-    out["identifiable"] = arm4d_report(t, a["p_hat"], config.case, theta0, gamma_inv(config.case))
+    out["identifiable"] = arm4d_report(t, a["p_hat"], config.case, theta0, gamma_inv(config.case, ub), ub)
     return out
 
 
@@ -389,13 +431,25 @@ def identifiable_rows(res: CaseResult) -> list[dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- figures
+def _body_label(config: Arm4DConfig) -> str:
+    return ", consistent uncertain bodies" if config.uncertain_body == "consistent" else ""
+
+
 def _stride(n: int, target: int = 6000) -> int:
     return max(1, n // target)
 
 
-def _com_history(p_hat: np.ndarray, case: str) -> dict[int, np.ndarray]:
+def _com_history(p_hat: np.ndarray, case: str, uncertain_body: str = "study") -> dict[int, np.ndarray]:
     bodies = [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4] if case == "link34" else [P.UNCERTAIN_LINK4]
     out = {}
+    if uncertain_body == "consistent":
+        for b, body in enumerate(bodies):
+            m, h = p_hat[:, 10 * b], p_hat[:, 10 * b + 1 : 10 * b + 4]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                d = h / m[:, None]
+            d[np.abs(m) < 1e-6] = np.nan
+            out[body.link] = d
+        return out
     for b, body in enumerate(bodies):
         if case == "link34":
             m, p3 = p_hat[:, 4 * b], p_hat[:, 8 + 3 * b : 11 + 3 * b]
@@ -419,13 +473,14 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
     import matplotlib.pyplot as plt
 
     files = []
-    theta_true = T.theta_star(config.case)
+    theta_true = T.theta_star(config.case, config.uncertain_body)
     if config.scenario in ("link4", "link34"):
         a = results[0].arrays
         t, s = a["t"], _stride(len(a["t"]))
         err = a["q"] - a["ref"]
         th = a["p_hat"]
-        coms = _com_history(th, config.case)
+        ix = {str(n): i for i, n in enumerate(a["p_names"])}
+        coms = _com_history(th, config.case, config.uncertain_body)
         if config.scenario == "link4":
             fig, axes = plt.subplots(4, 2, figsize=(12, 11), constrained_layout=True)
             w = t <= 60.0  # the paper shows the first minute of the tracking
@@ -447,7 +502,8 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
             ax.set_title("mass error m_hat - m (body on link 4)")
             ax.set_ylabel("m_hat - m [kg]")
             ax = axes.flat[6]
-            for i, lab in zip((1, 2, 3), ("Ixx", "Iyy", "Izz"), strict=True):
+            for lab in ("Ixx", "Iyy", "Izz"):
+                i = ix[f"I4{lab[1:]}"]
                 ax.plot(t[::s], th[::s, i] - theta_true[i], lw=1, label=lab)
             ax.set_title("moment errors")
             ax.set_ylabel("I_hat - I [kg m^2]")
@@ -464,24 +520,29 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
         else:
             fig, axes = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True)
             ax = axes[0, 0]
-            ax.plot(t[::s], th[::s, 0] - theta_true[0], label="m3")
-            ax.plot(t[::s], th[::s, 4] - theta_true[4], label="m4")
+            for lab in ("m3", "m4"):
+                ax.plot(t[::s], th[::s, ix[lab]] - theta_true[ix[lab]], label=lab)
             ax.set_title("(a) mass errors")
             ax.set_ylabel("m_hat - m [kg]")
             legend_outside(ax)
             ax = axes[0, 1]
             # the original plotted rows 1 and 5 (masses) here by mistake; these are the moments
-            for i, lab in ((1, "I3xx"), (5, "I4xx"), (7, "I4zz")):
-                ax.plot(t[::s], th[::s, i] - theta_true[i], label=lab)
+            for lab in ("I3xx", "I4xx", "I4zz"):
+                ax.plot(t[::s], th[::s, ix[lab]] - theta_true[ix[lab]], label=lab)
             ax.set_title("(b) moment errors")
             ax.set_ylabel("I_hat - I [kg m^2]")
             legend_outside(ax)
             ax = axes[1, 0]
-            combos = [
-                ("I4yy-I4zz", th[:, 6] - th[:, 7] - (theta_true[6] - theta_true[7])),
-                ("I3yy+I4zz", th[:, 2] + th[:, 7] - (theta_true[2] + theta_true[7])),
-                ("I3zz+I4zz", th[:, 3] + th[:, 7] - (theta_true[3] + theta_true[7])),
-            ]
+            if config.uncertain_body == "consistent":  # regrouped parameters (A13.3)
+                names, A = arm4d_ident.identifiable_matrix("link34", "consistent")
+                shown = ("I3xx_R", "I3yy_R", "I3zz_R", "I4xx", "I4yy-I4zz")
+                combos = [(n, (th - theta_true) @ A[list(names).index(n)]) for n in shown]
+            else:
+                combos = [
+                    ("I4yy-I4zz", th[:, 6] - th[:, 7] - (theta_true[6] - theta_true[7])),
+                    ("I3yy+I4zz", th[:, 2] + th[:, 7] - (theta_true[2] + theta_true[7])),
+                    ("I3zz+I4zz", th[:, 3] + th[:, 7] - (theta_true[3] + theta_true[7])),
+                ]
             for lab, v in combos:
                 ax.plot(t[::s], v[::s], label=lab)
             ax.set_title("(c) identifiable combinations, errors")
@@ -504,7 +565,7 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
             ax.grid(alpha=0.3)
         fig.suptitle(
             f"Arm4D IO-RAC, unknown body on {'link 4' if config.case == 'link4' else 'links 3 and 4'} "
-            f"(fidelity {config.fidelity}, plant {config.plant})"
+            f"(fidelity {config.fidelity}, plant {config.plant}{_body_label(config)})"
         )
         files.append(cli.save_figure_atomic(fig, out.file(f"figures/{config.scenario}.png")))
     else:
@@ -620,6 +681,15 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
             help="original: the study's equations (mass at the joint point, weight at the COM); "
             "rigid: the physically consistent arm",
         )
+        p.add_argument(
+            "--uncertain-body",
+            choices=T.UNCERTAIN_BODIES,
+            default="study",
+            help="the controller's model of the unknown bodies: study (the paper's load "
+            "tetrahedron, 7 parameters per body) or consistent (a rigid body in its 10 standard "
+            "parameters, so theta* makes the model equal the plant; needs --plant rigid, "
+            "docs/arm4d.md A13)",
+        )
         if self.scenario == "disturbance":
             p.add_argument(
                 "--controllers",
@@ -684,6 +754,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
             theta0=args.theta0,
             c1=args.c1,
             adaptation=args.adaptation,
+            uncertain_body=args.uncertain_body,
         )
         for c in controllers:  # the stability conditions, checked before anything is written
             gains_for(config, c.removesuffix(FROZEN_SUFFIX))
@@ -695,7 +766,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
                 n_coordinates=4,
                 n_inputs=4,
                 n_reference=4,
-                n_parameters=len(T.theta_star(config.case)),
+                n_parameters=len(T.theta_star(config.case, config.uncertain_body)),
                 n_extras=1,
             ),
             runs=len(controllers),
@@ -757,7 +828,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
     def summary(self, config: Arm4DConfig, prepared: Reference, results: Sequence[CaseResult]) -> Summary:
         title = (
             f"{self.name}: tracking errors (duration {config.duration:g} s, "
-            f"fidelity {config.fidelity}, plant {config.plant})"
+            f"fidelity {config.fidelity}, plant {config.plant}{_body_label(config)})"
         )
         tables: list[tuple[str, Any]] = [(title, summary_rows(results))]
         notes: list[str] = []
@@ -765,7 +836,8 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
             tables.append(("parameter estimates at the end of the run", estimate_rows(results[0])))
             tables.append(
                 (
-                    "identifiable quantities at the end of the run (docs/arm4d.md A11)",
+                    "identifiable quantities at the end of the run (docs/arm4d.md "
+                    + ("A13.3)" if config.uncertain_body == "consistent" else "A11)"),
                     identifiable_rows(results[0]),
                 )
             )

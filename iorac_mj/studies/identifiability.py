@@ -40,8 +40,10 @@ def arm4d_report(
     case: str,
     theta0: np.ndarray,
     gamma_inv: np.ndarray,
+    uncertain_body: str = "study",
 ) -> dict[str, Any]:
-    """The ``"identifiable"`` entry of an Arm4D run.
+    """The ``"identifiable"`` entry of an Arm4D run (``uncertain_body``: the controller's
+    body model, ``"study"`` or ``"consistent"``).
 
     Args:
         t: (N,) sample times [s]; p_hat: (N, n_θ) the estimates; case: ``link4``/``link34``;
@@ -54,8 +56,8 @@ def arm4d_report(
     the drift of the conserved nᵀΓθ̂ over the run (0 for the exact law, docs/arm4d.md A11).
     ``predicted_com_error_norm``: :func:`arm4d_predicted_com_errors`.
     """
-    theta_true = arm4d.theta_star(case)
-    names, A = arm4d_ident.identifiable_matrix(case)
+    theta_true = arm4d.theta_star(case, uncertain_body)
+    names, A = arm4d_ident.identifiable_matrix(case, uncertain_body)
     true = A @ theta_true
     idx = _history_indices(t)
     hist = p_hat[idx] @ A.T - true  # (n_hist, k)
@@ -70,10 +72,10 @@ def arm4d_report(
             "relative_error": err / abs(true[i]) if true[i] != 0 else Undefined("the true value is 0"),
             "error_history": hist[:, i].tolist(),
         }
-    pnames = list(arm4d.parameter_names(case))
+    pnames = list(arm4d.parameter_names(case, uncertain_body))
     nulls = {}
     gamma = 1.0 / np.asarray(gamma_inv, float)
-    for name, n in arm4d_ident.null_directions(case).items():
+    for name, n in arm4d_ident.null_directions(case, uncertain_body).items():
         alpha = arm4d_ident.predicted_null_offset(n, theta0, theta_true, gamma_inv)
         support = np.flatnonzero(n)
         w = gamma * n
@@ -89,18 +91,22 @@ def arm4d_report(
         "history_times_s": [float(t[i]) for i in idx],
         "quantities": quantities,
         "null_directions": nulls,
-        "predicted_com_error_norm": arm4d_predicted_com_errors(case, theta0, gamma_inv),
+        "predicted_com_error_norm": arm4d_predicted_com_errors(case, theta0, gamma_inv, uncertain_body),
     }
 
 
-def arm4d_predicted_com_errors(case: str, theta0: np.ndarray, gamma_inv: np.ndarray) -> dict[str, float]:
+def arm4d_predicted_com_errors(
+    case: str, theta0: np.ndarray, gamma_inv: np.ndarray, uncertain_body: str = "study"
+) -> dict[str, float]:
     """|d̂ − d| [m] per uncertain body when every identifiable quantity has converged and
     the null directions carry their predicted offsets (``link34``: the first-moment x
-    split; ``link4``: 0)."""
-    theta = arm4d.theta_star(case)
-    for n in arm4d_ident.null_directions(case).values():
-        theta = theta + arm4d_ident.predicted_null_offset(n, theta0, arm4d.theta_star(case), gamma_inv) * n
-    coms = arm4d.estimated_com(theta, case)
+    split, or for consistent bodies the mass and first moment moved along joint 4;
+    ``link4``: 0)."""
+    star = arm4d.theta_star(case, uncertain_body)
+    theta = star
+    for n in arm4d_ident.null_directions(case, uncertain_body).values():
+        theta = theta + arm4d_ident.predicted_null_offset(n, theta0, star, gamma_inv) * n
+    coms = arm4d.estimated_com(theta, case, uncertain_body)
     return {f"link{k}": float(np.linalg.norm(v - arm4d.true_com_of_difference(k))) for k, v in coms.items()}
 
 

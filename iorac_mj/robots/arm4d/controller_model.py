@@ -4,10 +4,13 @@ parameters θ*, and the true plant's terms as a :class:`ChainDynamics` (for chec
 
 Conventions (docs/arm4d.md A3): in the ``original`` model a link's mass and inertia sit at its
 frame origin while its weight acts at the COM; in the ``rigid`` model mass, inertia and
-weight are at the COM. The controller's known links follow the chosen plant convention;
-the uncertain bodies always have their inertia at the frame origin and their weight on
-the load tetrahedron (docs/arm4d.md A5.2), so with the rigid plant θ* no longer makes the model
-exact (a deliberate model error).
+weight are at the COM. The controller's known links follow the chosen plant convention.
+
+Uncertain bodies (``uncertain_body``): ``"study"`` (default) has its inertia at the frame
+origin and its weight on the load tetrahedron (docs/arm4d.md A5.2), so with the rigid plant
+θ* does not make the model exact (the study's structure against a consistent arm);
+``"consistent"`` is a rigid body in its 10 standard parameters (docs/arm4d.md A13), for the
+rigid plant only, with which θ* makes the model equal the rigid plant.
 """
 
 from __future__ import annotations
@@ -19,9 +22,10 @@ import numpy as np
 
 from iorac_mj.dynamics.adaptive import AdaptiveChainModel, UncertainBodySpec
 from iorac_mj.dynamics.chain import DIAGONAL_INERTIA_BASIS, BodyTerm, ChainDynamics, PointLoad
+from iorac_mj.dynamics.consistent import ConsistentBodySpec, ConsistentChainModel
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots.arm4d import params as P
-from iorac_mj.robots.arm4d.params import PLANTS
+from iorac_mj.robots.arm4d.params import PLANTS, UNCERTAIN_BODIES
 
 #: unknown-body cases: on link 4 only (7 parameters) or on links 3 and 4 (14)
 CASES = ("link4", "link34")
@@ -80,6 +84,44 @@ def uncertain_specs(model: mujoco.MjModel, case: str) -> list[UncertainBodySpec]
     ]
 
 
+def check_uncertain_body(uncertain_body: str, plant: str) -> None:
+    """Raise :class:`ConfigError` for an unknown body model or ``"consistent"`` with a
+    plant other than ``"rigid"`` (the original plant has no first-moment coupling, so no
+    rigid body reproduces it: docs/arm4d.md A13)."""
+    if uncertain_body not in UNCERTAIN_BODIES:
+        raise ConfigError(f"uncertain body must be one of {UNCERTAIN_BODIES}, got {uncertain_body!r}")
+    if uncertain_body == "consistent" and plant != "rigid":
+        raise ConfigError(
+            "the consistent uncertain body needs the rigid plant (--plant rigid): the original "
+            "plant has no first-moment coupling for a rigid body to match"
+        )
+
+
+def _consistent_model(
+    model: mujoco.MjModel, case: str, fidelity: str, timestep: float
+) -> ConsistentChainModel:
+    params = P.ESTIMATED_LINK34 if case == "link34" else P.ESTIMATED_LINK4
+    terms, loads = link_terms(model, params, "rigid")
+    ids = link_body_ids(model)
+    bodies = {"link4": [P.UNCERTAIN_LINK4], "link34": [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4]}[case]
+    # the tetrahedron vertices only carry the representation's point masses (any four
+    # affinely independent points give the same model; these surround the estimated COM)
+    specs = [
+        ConsistentBodySpec(ids[b.link - 1], b.vertices, P.consistent_parameter_names(b.link)) for b in bodies
+    ]
+    return ConsistentChainModel(
+        model,
+        terms,
+        loads,
+        specs,
+        gravity=params.gravity,
+        damping=np.full(4, params.damping),
+        jdot="forward" if fidelity == "original" else "exact",
+        fd_step=timestep,
+        factorization="original" if fidelity == "original" else "consistent",
+    )
+
+
 def build_controller_model(
     model: mujoco.MjModel,
     case: str = "link34",
@@ -87,20 +129,27 @@ def build_controller_model(
     plant: str = "original",
     *,
     timestep: float = P.TIMESTEP,
-) -> AdaptiveChainModel:
+    uncertain_body: str = "study",
+) -> AdaptiveChainModel | ConsistentChainModel:
     """The IO-RAC controller model (docs/arm4d.md A5.3).
 
     Args:
         model: the controller's own kinematic MjModel (e.g. ``arm4d.load()``; only its kinematics are used).
-        case: ``"link4"`` (unknown body on link 4, 7 parameters) or ``"link34"`` (14).
+        case: ``"link4"`` (unknown body on link 4, 7 parameters; 10 consistent) or
+            ``"link34"`` (14; 20 consistent).
         fidelity: ``"original"``: Ĉ in the original factorisation with the forward-difference
             J̇ (step = plant step); ``"corrected"``: consistent factorisation, exact J̇.
         plant: convention of the known links (see module docstring).
+        uncertain_body: ``"study"`` (tetrahedron body, A5.2) or ``"consistent"`` (standard
+            parameters, A13; needs ``plant="rigid"``).
     """
     if case not in CASES:
         raise ConfigError(f"case must be one of {CASES}, got {case!r}")
     if fidelity not in FIDELITIES:
         raise ConfigError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+    check_uncertain_body(uncertain_body, plant)
+    if uncertain_body == "consistent":
+        return _consistent_model(model, case, fidelity, timestep)
     params = P.ESTIMATED_LINK34 if case == "link34" else P.ESTIMATED_LINK4
     terms, loads = link_terms(model, params, plant)
     specs = uncertain_specs(model, case)
@@ -124,15 +173,27 @@ def build_controller_model(
     )
 
 
-def theta_star(case: str) -> np.ndarray:
-    """True uncertain parameters θ* for ``case`` (docs/arm4d.md A5.2)."""
+def theta_star(case: str, uncertain_body: str = "study") -> np.ndarray:
+    """True uncertain parameters θ* for ``case`` (docs/arm4d.md A5.2; ``"consistent"``:
+    true rigid link − estimated rigid link in standard parameters, A13)."""
+    if uncertain_body == "consistent":
+        if case == "link34":
+            return np.concatenate([P.THETA_STAR_CONSISTENT_LINK3, P.THETA_STAR_CONSISTENT_LINK4])
+        return P.THETA_STAR_CONSISTENT_LINK4.copy()
     return P.THETA_STAR_14.copy() if case == "link34" else P.THETA_STAR_14[P.LINK4_ONLY_INDEX].copy()
 
 
-def estimated_com(theta: np.ndarray, case: str) -> dict[int, np.ndarray]:
-    """Estimated COM d̂ = Σ p_i v_i / m of each uncertain body (link frame) [m]."""
+def estimated_com(theta: np.ndarray, case: str, uncertain_body: str = "study") -> dict[int, np.ndarray]:
+    """Estimated COM of each uncertain body (link frame) [m]: d̂ = Σ p_i v_i / m (study) or
+    h / m (consistent)."""
     out = {}
     bodies = [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4] if case == "link34" else [P.UNCERTAIN_LINK4]
+    if uncertain_body == "consistent":
+        theta = np.asarray(theta, float)
+        for b, body in enumerate(bodies):
+            m, h = theta[10 * b], theta[10 * b + 1 : 10 * b + 4]
+            out[body.link] = h / m if abs(m) > 1e-12 else np.full(3, np.nan)
+        return out
     for b, body in enumerate(bodies):
         if case == "link34":
             m = theta[4 * b]
@@ -152,8 +213,11 @@ def true_com_of_difference(link: int) -> np.ndarray:
     return (true.mass * np.array(true.com) - est.mass * np.array(est.com)) / dm
 
 
-def parameter_names(case: str) -> Sequence[str]:
+def parameter_names(case: str, uncertain_body: str = "study") -> Sequence[str]:
     """Names of the adaptive parameters of ``case``, in θ order."""
+    if uncertain_body == "consistent":
+        links = (3, 4) if case == "link34" else (4,)
+        return tuple(n for k in links for n in P.consistent_parameter_names(k))
     return (
         P.PARAMETER_NAMES_14
         if case == "link34"

@@ -20,12 +20,30 @@ The identifiable quantities reported (:func:`identifiable_quantities`), 7 for ``
 and 12 = 14 − 2 for ``link34``: the masses, the x moments (I3xx, I4xx), the moment
 combinations of the paper's Eq. 22, and the weights' first moments h_k = Σ_i p_i v_i
 [kg·m] (link-k frame) with only h3_x + h4_x for the shared x axis.
+
+With the consistent bodies of the rigid plant (``uncertain_body="consistent"``, 10 standard
+parameters per body, docs/arm4d.md A13.3) ``link4`` has no null direction and ``link34``
+three, each moving something that joint 4 cannot tell apart from link 3 (p = the frame-4
+origin in frame 3, x̂ the joint-4 axis, shared by both frames):
+
+* ``mass_at_joint4``: a point mass at the frame-4 origin moved from body 3 to body 4
+  (m4 +1; m3 −1, h3 −p, I3 −S(p), S(p) = |p|²1 − ppᵀ);
+* ``first_moment_x``: a first moment along the joint axis moved likewise (h4x +1; h3x −1,
+  I3 −D, D = dS(p + s x̂)/ds = 2 p_x 1 − x̂pᵀ − p x̂ᵀ);
+* ``inertia_split``: a tensor 1 − x̂x̂ᵀ moved from body 3 to body 4 (as for the study body).
+
+The 17 identifiable quantities are the regrouped (base) parameters: link 3 with what it
+cannot separate from link 4 lumped in (m3 + m4, h3 + m4 p + h4x x̂, and the 6 entries of
+I3 + m4 S(p) + h4x D + I4zz (1 − x̂x̂ᵀ)) and link 4's remaining h4y, h4z, I4xx, I4yy − I4zz,
+I4xy, I4xz, I4yz.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
+import mujoco
 import numpy as np
 
 from iorac_mj.errors import ConfigError
@@ -46,8 +64,8 @@ def _check(case: str) -> None:
         raise ConfigError(f"case must be one of {CASES}, got {case!r}")
 
 
-def _vector(case: str, coefficients: dict[str, float]) -> np.ndarray:
-    names = list(parameter_names(case))
+def _vector(case: str, coefficients: dict[str, float], uncertain_body: str = "study") -> np.ndarray:
+    names = list(parameter_names(case, uncertain_body))
     v = np.zeros(len(names))
     for name, c in coefficients.items():
         v[names.index(name)] = c
@@ -61,12 +79,56 @@ NULL_DIRECTIONS_LINK34 = {
 }
 
 
-def null_directions(case: str) -> dict[str, np.ndarray]:
+#: the joint-4 axis in frames 3 and 4 (the model's hinge axis of j4; checked by the tests)
+JOINT4_AXIS = np.array([1.0, 0.0, 0.0])
+
+
+@functools.cache
+def _joint4_origin() -> tuple[float, float, float]:
+    spec = mujoco.MjSpec.from_file(str(P.ROBOT_MJCF))
+    return tuple(float(v) for v in spec.body("link4").pos)
+
+
+def joint4_origin() -> np.ndarray:
+    """p: the frame-4 origin in frame 3 [m] (the MJCF's ``link4`` body position)."""
+    return np.array(_joint4_origin())
+
+
+def _S(p: np.ndarray) -> np.ndarray:
+    return (p @ p) * np.eye(3) - np.outer(p, p)
+
+
+def _D(p: np.ndarray) -> np.ndarray:
+    x = JOINT4_AXIS
+    return 2.0 * (p @ x) * np.eye(3) - np.outer(x, p) - np.outer(p, x)
+
+
+def _tensor_entries(T: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(T[r, c]) for r, c in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
+
+
+def _consistent_null_directions() -> dict[str, dict[str, float]]:
+    p = joint4_origin()
+    x = JOINT4_AXIS
+    I_names = ("I3xx", "I3yy", "I3zz", "I3xy", "I3xz", "I3yz")
+    mass = {"m4": 1.0, "m3": -1.0, "h3x": -p[0], "h3y": -p[1], "h3z": -p[2]}
+    mass.update({n: -v for n, v in zip(I_names, _tensor_entries(_S(p)), strict=True)})
+    moment = {"h4x": 1.0, "h3x": -1.0}
+    moment.update({n: -v for n, v in zip(I_names, _tensor_entries(_D(p)), strict=True)})
+    split = dict(zip(I_names, _tensor_entries(np.eye(3) - np.outer(x, x)), strict=True))
+    split.update({"I4yy": -1.0, "I4zz": -1.0, "I4xx": 0.0})
+    clean = lambda d: {k: v for k, v in d.items() if v != 0.0}  # noqa: E731
+    return {"mass_at_joint4": clean(mass), "first_moment_x": clean(moment), "inertia_split": clean(split)}
+
+
+def null_directions(case: str, uncertain_body: str = "study") -> dict[str, np.ndarray]:
     """The exact null directions of ``case`` (name → θ-vector): none for ``link4``, the two
-    of the module docstring for ``link34``."""
+    (study body) or three (consistent body) of the module docstring for ``link34``."""
     _check(case)
     if case == "link4":
         return {}
+    if uncertain_body == "consistent":
+        return {n: _vector(case, c, uncertain_body) for n, c in _consistent_null_directions().items()}
     return {name: _vector(case, c) for name, c in NULL_DIRECTIONS_LINK34.items()}
 
 
@@ -95,10 +157,42 @@ def first_moments(theta: np.ndarray, case: str) -> dict[int, np.ndarray]:
     return out
 
 
-def identifiable_quantities(theta: np.ndarray, case: str) -> dict[str, float]:
+def _consistent_quantities(theta: np.ndarray, case: str) -> dict[str, float]:
+    v = dict(zip(parameter_names(case, "consistent"), np.asarray(theta, float), strict=True))
+    body4 = {n: v[n] for n in ("h4y", "h4z", "I4xx")}
+    body4["I4yy-I4zz"] = v["I4yy"] - v["I4zz"]
+    body4.update({n: v[n] for n in ("I4xy", "I4xz", "I4yz")})
+    if case == "link4":
+        return {"m4": v["m4"], "h4x": v["h4x"], **body4, "I4zz": v["I4zz"]}
+    p, x = joint4_origin(), JOINT4_AXIS
+    h = np.array([v["h3x"], v["h3y"], v["h3z"]]) + v["m4"] * p + v["h4x"] * x
+    I3 = np.array(
+        [
+            [v["I3xx"], v["I3xy"], v["I3xz"]],
+            [v["I3xy"], v["I3yy"], v["I3yz"]],
+            [v["I3xz"], v["I3yz"], v["I3zz"]],
+        ]
+    )
+    I = I3 + v["m4"] * _S(p) + v["h4x"] * _D(p) + v["I4zz"] * (np.eye(3) - np.outer(x, x))
+    out = {"m3+m4": v["m3"] + v["m4"], "h3x_R": h[0], "h3y_R": h[1], "h3z_R": h[2]}
+    out.update(
+        {
+            f"{n}_R": e
+            for n, e in zip(("I3xx", "I3yy", "I3zz", "I3xy", "I3xz", "I3yz"), _tensor_entries(I), strict=True)
+        }
+    )
+    out.update(body4)
+    return out
+
+
+def identifiable_quantities(theta: np.ndarray, case: str, uncertain_body: str = "study") -> dict[str, float]:
     """The identifiable quantities of ``case`` at ``theta`` (name → value; kg, kg·m²,
-    kg·m), see the module docstring. All are linear in θ (:func:`identifiable_matrix`)."""
+    kg·m), see the module docstring. All are linear in θ (:func:`identifiable_matrix`).
+    Consistent bodies: the regrouped parameters (``_R``: link 3 with link 4's inseparable
+    part lumped in)."""
     _check(case)
+    if uncertain_body == "consistent":
+        return _consistent_quantities(theta, case)
     th = np.asarray(theta, float)
     names = list(parameter_names(case))
     v = dict(zip(names, th, strict=True))
@@ -129,12 +223,14 @@ def identifiable_quantities(theta: np.ndarray, case: str) -> dict[str, float]:
     }
 
 
-def identifiable_matrix(case: str) -> tuple[Sequence[str], np.ndarray]:
+def identifiable_matrix(case: str, uncertain_body: str = "study") -> tuple[Sequence[str], np.ndarray]:
     """(names, A): the identifiable quantities as rows of A (k × n_θ), A θ =
     :func:`identifiable_quantities` (θ); A has full row rank and A n = 0 for every null
     direction."""
-    n = len(parameter_names(case))
-    base = identifiable_quantities(np.zeros(n), case)
+    n = len(parameter_names(case, uncertain_body))
+    base = identifiable_quantities(np.zeros(n), case, uncertain_body)
     names = list(base)
-    cols = [np.array(list(identifiable_quantities(np.eye(n)[j], case).values())) for j in range(n)]
+    cols = [
+        np.array(list(identifiable_quantities(np.eye(n)[j], case, uncertain_body).values())) for j in range(n)
+    ]
     return names, np.column_stack(cols) - np.array(list(base.values()))[:, None]

@@ -34,6 +34,10 @@ from iorac_mj.robots.inertial import LinkInertial
 
 #: plant variants: the study's ``"original"`` equations or a consistent ``"rigid"`` arm
 PLANTS = ("original", "rigid")
+#: uncertain-body models of the controller: the study's tetrahedron body (7 parameters per
+#: body, mass and diagonal inertia at the frame origin) or a rigid body in its 10 standard
+#: parameters (``"consistent"``, docs/arm4d.md A13; for the rigid plant only)
+UNCERTAIN_BODIES = ("study", "consistent")
 #: joint names in qpos order
 JOINT_NAMES = ("j1", "j2", "j3", "j4")
 #: link body names
@@ -220,3 +224,36 @@ THETA_STAR_LINK4 = true_uncertain_parameters(_TRUE_LINK4, LINK4_ESTIMATE, UNCERT
 THETA_STAR_14 = np.concatenate(
     [THETA_STAR_LINK3[:4], THETA_STAR_LINK4[:4], THETA_STAR_LINK3[4:], THETA_STAR_LINK4[4:]]
 )
+
+
+# --- docs/arm4d.md A13: the consistent uncertain bodies (rigid plant) -------------------
+def consistent_parameter_names(link: int) -> tuple[str, ...]:
+    """Names of the 10 standard parameters of the consistent body on ``link``: mass, first
+    moment h = m·c [kg·m] and inertia about the link-frame origin [kg·m²], link axes."""
+    k = link
+    return (
+        f"m{k}",
+        f"h{k}x",
+        f"h{k}y",
+        f"h{k}z",
+        f"I{k}xx",
+        f"I{k}yy",
+        f"I{k}zz",
+        f"I{k}xy",
+        f"I{k}xz",
+        f"I{k}yz",
+    )
+
+
+def standard_parameters(link: LinkInertial) -> np.ndarray:
+    """(m, m·c, I_O) of a link in the rigid convention (tensor about its COM), with I_O =
+    I_c + m(|c|²1 − c cᵀ) about the link-frame origin in (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)."""
+    c = np.asarray(link.com, float)
+    I_O = link.tensor() + link.mass * ((c @ c) * np.eye(3) - np.outer(c, c))
+    idx = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    return np.concatenate([[link.mass], link.mass * c, [I_O[r, col] for r, col in idx]])
+
+
+#: θ* (10) of the consistent body on link 3 / link 4: true rigid link − estimated rigid link
+THETA_STAR_CONSISTENT_LINK3 = standard_parameters(_TRUE_LINK3) - standard_parameters(LINK3_ESTIMATE)
+THETA_STAR_CONSISTENT_LINK4 = standard_parameters(_TRUE_LINK4) - standard_parameters(LINK4_ESTIMATE)
