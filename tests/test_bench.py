@@ -129,6 +129,16 @@ def test_the_baselines_score_what_the_studies_compute(leaderboard, tmp_path):
         errors = [p["error"] for p in run["parameters"].values()]
         assert scores["param_error"] == pytest.approx(np.linalg.norm(errors), rel=1e-12)
         assert scores["com_error"] == pytest.approx(run["unknown_body_com"]["link4"]["error_norm"], rel=1e-12)
+    # the robust update's row is the experiment's --adaptation robust (seed 0)
+    out = tmp_path / "robust"
+    argv = ["--duration", str(duration), "--adaptation", "robust", "--no-mcap", "--no-progress"]
+    assert experiment_main([*argv, "--out", str(out)]) == 0
+    run = json.loads((out / "metrics.json").read_text())["runs"]["iorac"]
+    scores = rows[("arm4d_link4", "iorac/robust")]["scores"]["0"]
+    per_joint = np.array(run["tracking_error"]["whole_run"]["rms"])
+    assert scores["tracking_rms"] == pytest.approx(np.sqrt(np.mean(per_joint**2)), rel=1e-12)
+    errors = [p["error"] for p in run["parameters"].values()]
+    assert scores["param_error"] == pytest.approx(np.linalg.norm(errors), rel=1e-12)
     # WAM: seed 0 is the study's test model; TAE as the study's own case function gives it
     cfg = wam_study.WamConfig(duration=TASKS["wam_clean"].quick_duration)
     ref, tuning = wam_study.build_reference(cfg), wam_study.tune(cfg)
@@ -148,7 +158,8 @@ def test_a_diverging_controller_is_recorded_and_the_rest_goes_on(leaderboard):
     lines = [line.split(",") for line in (out / "results.csv").read_text().splitlines()]
     failed = [line for line in lines if line[3] == "failed"]
     assert len(failed) == SEEDS and all("SimulationError: simulation stopped at t = " in f[4] for f in failed)
-    assert sum(line[3] == "ok" for line in lines) == SEEDS * (1 + 1 + 1 + 4 + 1)
+    # the first term: arm4d_link4 scores two baselines, iorac and iorac/robust
+    assert sum(line[3] == "ok" for line in lines) == SEEDS * (2 + 1 + 1 + 4 + 1)
     assert sum(line[3] == "skipped" for line in lines) == SEEDS * (2 + 1)
     doc = json.loads((out / "leaderboard.json").read_text())
     assert doc["seeds"] == SEEDS and doc["quick"] is True

@@ -360,9 +360,9 @@ class Task:
 
 # --------------------------------------------------------------------------- Arm4D
 #: IO-RAC adaptation laws the Arm4D baselines use: name → Arm4DConfig fields. The study's
-#: law is ``study``; add e.g. ``"robust": {"adaptation": "robust"}`` once the study has
-#: that option, and every Arm4D task scores ``<feedback>/robust`` as well.
-IORAC_ADAPTATIONS: dict[str, dict[str, Any]] = {"study": {}}
+#: law is ``study`` (rows ``<feedback>``); ``robust`` is ``--adaptation robust``
+#: (docs/arm4d.md A12), scored as ``<feedback>/robust`` on every Arm4D task.
+IORAC_ADAPTATIONS: dict[str, dict[str, Any]] = {"study": {}, "robust": {"adaptation": "robust"}}
 
 
 def arm4d_baselines(feedbacks: Sequence[str]) -> dict[str, tuple[str, dict[str, Any]]]:
