@@ -34,7 +34,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, PointLoad, factorization_code
+from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, ChainModel, PointLoad, factorization_code
 from iorac_mj.kernels import iorac_chain as K
 
 #: most parameters one uncertain body may have (the kernels' local buffer)
@@ -81,7 +81,7 @@ class UncertainBodySpec:
         return 1 + len(self.inertia_basis) + 3
 
 
-class AdaptiveChainModel:
+class AdaptiveChainModel(ChainModel):
     """Known chain terms + uncertain tetrahedron bodies, linear in θ.
 
     Args:
@@ -156,10 +156,6 @@ class AdaptiveChainModel:
         self._load_points = (a.load_point, a.load_body, a.load_offset)
         self.regressor_arrays = RegressorArrays(self._unc_index, self._unc_basis, self._layout)
 
-    @property
-    def nv(self) -> int:
-        return self.chain.nv
-
     def set_parameters(self, theta: np.ndarray) -> None:
         """Write θ into :attr:`theta` (in place) and the uncertain bodies' terms and loads
         (:func:`~iorac_mj.kernels.iorac_chain.set_parameters`, which a fused tick may call
@@ -180,33 +176,10 @@ class AdaptiveChainModel:
             a.load_mass,
         )
 
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        self.chain.update(q, qd)
-
-    def observe(self, measurement) -> tuple[np.ndarray, np.ndarray]:
-        """IO-RAC model protocol: evaluate at the measured joint state (control
-        coordinates = joint coordinates)."""
-        self.chain.update(measurement.q, measurement.qd)
-        return self.chain.q, self.chain.qd
-
     def input_matrix(self) -> np.ndarray | None:
         """B with generalized force = B u; ``None`` means the identity (pure joint
         torques, as for Arm4D where J_u = I)."""
         return self._input_matrix
-
-    def mass_matrix(self) -> np.ndarray:
-        return self.chain.mass_matrix()
-
-    def coriolis_matrix(self, factorization: str | None = None) -> np.ndarray:
-        return self.chain.coriolis_matrix(factorization or self.factorization)
-
-    def generalized_force(self) -> np.ndarray:
-        """Q̂_F + Q̂_U: weights (links and tetrahedron loads) and damping (right-hand side)."""
-        return self.chain.gravity_force() + self.chain.damping_force()
-
-    def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
-        """``M̂ ζ̇ + Ĉ ζ − Q̂_F − Q̂_U`` with the current parameters (generalized force)."""
-        return self.chain.inertial_force(zeta, zeta_dot, self.factorization) - self.generalized_force()
 
     def control_terms(
         self, zeta: np.ndarray, zeta_dot: np.ndarray, xi: np.ndarray
@@ -233,10 +206,6 @@ class AdaptiveChainModel:
             phi,
         )
         return compensation, phi, float(xMx)
-
-    def mass_quadratic(self, v: np.ndarray) -> float:
-        """``vᵀ M̂ v``."""
-        return self.chain.mass_quadratic(v)
 
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """Φ (n_θ × nv) in ``layout`` order (consistent factorisation of the inertial part)."""

@@ -445,3 +445,45 @@ def _sym(i: int, j: int) -> np.ndarray:
 
 #: basis of a full symmetric tensor in the order (Ixx, Ixy, Ixz, Iyy, Iyz, Izz)
 FULL_INERTIA_BASIS = (_sym(0, 0), _sym(0, 1), _sym(0, 2), _sym(1, 1), _sym(1, 2), _sym(2, 2))
+
+
+class ChainModel:
+    """The model-protocol methods shared by controller models built on one
+    :class:`ChainDynamics` (``self.chain``) with a Ĉ factorisation (``self.factorization``):
+    evaluation at a state and the rigid-body terms with the current parameters. Subclasses
+    (:mod:`iorac_mj.dynamics.adaptive`, :mod:`iorac_mj.dynamics.consistent`) add their
+    parameters and regressor."""
+
+    chain: ChainDynamics
+    factorization: str
+
+    @property
+    def nv(self) -> int:
+        return self.chain.nv
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        self.chain.update(q, qd)
+
+    def observe(self, measurement) -> tuple[np.ndarray, np.ndarray]:
+        """IO-RAC model protocol: evaluate at the measured joint state (control
+        coordinates = joint coordinates)."""
+        self.chain.update(measurement.q, measurement.qd)
+        return self.chain.q, self.chain.qd
+
+    def mass_matrix(self) -> np.ndarray:
+        return self.chain.mass_matrix()
+
+    def coriolis_matrix(self, factorization: str | None = None) -> np.ndarray:
+        return self.chain.coriolis_matrix(factorization or self.factorization)
+
+    def generalized_force(self) -> np.ndarray:
+        """Weights (links and uncertain bodies) and damping, right-hand side [N·m]."""
+        return self.chain.gravity_force() + self.chain.damping_force()
+
+    def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+        """``M̂ ζ̇ + Ĉ ζ − Q̂`` with the current parameters (generalized force) [N·m]."""
+        return self.chain.inertial_force(zeta, zeta_dot, self.factorization) - self.generalized_force()
+
+    def mass_quadratic(self, v: np.ndarray) -> float:
+        """``vᵀ M̂ v``."""
+        return self.chain.mass_quadratic(v)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, PointLoad, factorization_code
+from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, ChainModel, PointLoad, factorization_code
 
 #: names of a body's standard parameters, local order
 STANDARD_PARAMETER_SUFFIXES = ("m", "hx", "hy", "hz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
@@ -137,7 +137,7 @@ class ConsistentBodySpec:
         return N_STANDARD
 
 
-class ConsistentChainModel:
+class ConsistentChainModel(ChainModel):
     """Known chain terms + uncertain bodies in standard parameters (module docstring); an
     :class:`~iorac_mj.interfaces.AdaptiveModel` for the IO-RAC law.
 
@@ -201,10 +201,6 @@ class ConsistentChainModel:
         self._basis = tensor_basis()
         self.set_parameters(self.theta)
 
-    @property
-    def nv(self) -> int:
-        return self.chain.nv
-
     # -------------------------------------------------------------------- parameters
     def set_parameters(self, theta: np.ndarray) -> None:
         """Use θ (concatenated θ_b) from now on: the representation's point masses,
@@ -219,34 +215,9 @@ class ConsistentChainModel:
         self.chain.refresh_terms()
 
     # ---------------------------------------------------------------- model protocol
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        self.chain.update(q, qd)
-
-    def observe(self, measurement) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate at the measured joint state (control coordinates = joint coordinates)."""
-        self.chain.update(measurement.q, measurement.qd)
-        return self.chain.q, self.chain.qd
-
     def input_matrix(self) -> np.ndarray | None:
         """``None``: generalized force = u (pure joint torques)."""
         return None
-
-    def mass_matrix(self) -> np.ndarray:
-        return self.chain.mass_matrix()
-
-    def coriolis_matrix(self, factorization: str | None = None) -> np.ndarray:
-        return self.chain.coriolis_matrix(factorization or self.factorization)
-
-    def generalized_force(self) -> np.ndarray:
-        """Weights and damping (right-hand side) [N·m]."""
-        return self.chain.gravity_force() + self.chain.damping_force()
-
-    def compensation(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
-        """``M̂ ζ̇ + Ĉ ζ − Q̂`` with the current parameters [N·m]."""
-        return self.chain.inertial_force(zeta, zeta_dot, self.factorization) - self.generalized_force()
-
-    def mass_quadratic(self, v: np.ndarray) -> float:
-        return self.chain.mass_quadratic(v)
 
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """Φ (n_θ × nv): ``compensation(θ) − compensation(0) = Φᵀ θ`` for the consistent
