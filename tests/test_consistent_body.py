@@ -188,6 +188,74 @@ def test_compensation_is_linear_in_theta_through_the_regressor(kin_model, rel_er
         np.testing.assert_array_equal(model.regressor(zeta, zeta_dot), Phi)  # θ-independent
 
 
+def _numpy_regressor(model, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
+    """The readable oracle of the compiled regressor (docs/arm4d.md A13.2), with every
+    Jacobian from mj_jac / mj_jacDot at the representation points and frame origins."""
+    ch = model.chain
+    m, d = ch.model, ch.data
+    mujoco.mj_comVel(m, d)
+    g = ch.gravity
+    basis = [np.diag(e) for e in np.eye(3)]
+    for r, c in ((0, 1), (0, 2), (1, 2)):
+        E = np.zeros((3, 3))
+        E[r, c] = E[c, r] = 1.0
+        basis.append(E)
+    out = []
+    for spec, T in zip(model.uncertain, model.representation, strict=True):
+        R = d.xmat[spec.body_id].reshape(3, 3)
+        rows = []
+        for v in np.asarray(spec.points, float):
+            point = d.xpos[spec.body_id] + R @ v
+            jp, jr, jpd, jrd = (np.zeros((3, 4)) for _ in range(4))
+            mujoco.mj_jac(m, d, jp, jr, point, spec.body_id)
+            mujoco.mj_jacDot(m, d, jpd, jrd, point, spec.body_id)
+            rows.append(jp.T @ (jp @ zeta_dot + jpd @ zeta) + g * jp[2])
+        jp, jr, jpd, jrd = (np.zeros((3, 4)) for _ in range(4))
+        mujoco.mj_jac(m, d, jp, jr, d.xpos[spec.body_id], spec.body_id)
+        mujoco.mj_jacDot(m, d, jpd, jrd, d.xpos[spec.body_id], spec.body_id)
+        w = jr @ ch.qd
+        for E in basis:
+            Ew = R @ E @ R.T
+            rows.append(jr.T @ (Ew @ (jr @ zeta_dot + jrd @ zeta)) + jr.T @ _skew(w) @ Ew @ jr @ zeta)
+        out.append(T.T @ np.array(rows))
+    return np.vstack(out)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_the_compiled_kernels_equal_their_numpy_oracle(kin_model, rel_err, case):
+    """The kernels of iorac_mj/kernels/consistent_body.py: the regressor equals the NumPy
+    oracle above (exact J̇) and set_parameters leaves the chain with the masses, tensors and
+    loads that the representation T θ_b gives, summed per mass point."""
+    model = _model(kin_model, case)
+    rng = np.random.default_rng(21)
+    n = 10 * N_BODIES[case]
+    for q, qd, _ in _states(rng, 8):
+        model.set_parameters(rng.normal(0.0, 1.0, n))
+        model.update(q, qd)
+        zeta, zeta_dot = rng.normal(0.0, 2.0, 4), rng.normal(0.0, 5.0, 4)
+        assert rel_err(model.regressor(zeta, zeta_dot), _numpy_regressor(model, zeta, zeta_dot)) < 1e-12
+    a = model.chain.arrays
+    theta = rng.normal(0.0, 1.0, n)
+    model.set_parameters(theta)
+    for b, T in enumerate(model.representation):
+        rep = T @ theta[10 * b : 10 * b + 10]
+        names = [t.name for t in model.chain.terms]
+        for i in range(4):
+            assert a.term_mass[names.index(f"uncertain{b}_p{i + 1}")] == pytest.approx(rep[i], abs=1e-15)
+            loads = [p.name for p in model.chain.loads]
+            assert a.load_mass[loads.index(f"uncertain{b}_w{i + 1}")] == pytest.approx(rep[i], abs=1e-15)
+        np.testing.assert_allclose(
+            a.term_inertia[names.index(f"uncertain{b}_I")], tensor_from_vector(rep[4:])
+        )
+    summed_mass = np.zeros_like(a.mass_point_mass)
+    summed_inertia = np.zeros_like(a.mass_point_inertia)
+    for t in range(len(a.term_mass)):
+        summed_mass[a.term_slot[t]] += a.term_mass[t]
+        summed_inertia[a.term_slot[t]] += a.term_inertia[t]
+    np.testing.assert_allclose(a.mass_point_mass, summed_mass, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(a.mass_point_inertia, summed_inertia, rtol=0, atol=1e-14)
+
+
 def _rigid_plant_with_extra_body(link: int, rng: np.random.Generator) -> tuple[mujoco.MjModel, np.ndarray]:
     """The rigid plant with a random rigid body (a point cloud's mass, COM and inertia)
     welded to ``link`` at a random pose, and that body's θ_b in the link frame by direct

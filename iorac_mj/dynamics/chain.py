@@ -268,11 +268,6 @@ class ChainDynamics:
             self.arrays.term_inertia[index] = np.asarray(inertia, float)
         self._aggregate()
 
-    def refresh_terms(self) -> None:
-        """Sum the terms into their mass points again after writing ``arrays.term_mass`` /
-        ``arrays.term_inertia`` directly (several terms changed, one aggregation)."""
-        self._aggregate()
-
     def set_load_mass(self, index: int | Sequence[int], mass: float | np.ndarray) -> None:
         """Change the mass [kg] of one or several point loads."""
         self.arrays.load_mass[index] = mass

@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, ChainModel, PointLoad, factorization_code
+from iorac_mj.kernels import consistent_body as K
 
 #: names of a body's standard parameters, local order
 STANDARD_PARAMETER_SUFFIXES = ("m", "hx", "hy", "hz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
@@ -198,21 +199,32 @@ class ConsistentChainModel(ChainModel):
         self._origin_rows = np.array(
             [int(a.mass_point[self.chain.term_mass_point(t)]) for t in self._tensor_terms], dtype=np.int64
         )
-        self._basis = tensor_basis()
+        self._rep = np.array(self.representation, dtype=float).reshape(-1, N_STANDARD, N_STANDARD)
+        self._body_ids = np.array([s.body_id for s in self.uncertain], dtype=np.int64)
+        self._point_term_index = np.array(self._point_terms, dtype=np.int64).reshape(-1, 4)
+        self._tensor_term_index = np.array(self._tensor_terms, dtype=np.int64)
+        self._point_load_index = np.array(self._point_loads, dtype=np.int64).reshape(-1, 4)
         self.set_parameters(self.theta)
 
     # -------------------------------------------------------------------- parameters
     def set_parameters(self, theta: np.ndarray) -> None:
         """Use θ (concatenated θ_b) from now on: the representation's point masses,
-        tensors and weights."""
+        tensors and weights (:func:`iorac_mj.kernels.consistent_body.set_parameters`)."""
         self.theta[:] = theta
         a = self.chain.arrays
-        for b, T in enumerate(self.representation):
-            rep = T @ self.theta[N_STANDARD * b : N_STANDARD * (b + 1)]
-            a.term_mass[self._point_terms[b]] = rep[:4]
-            a.term_inertia[self._tensor_terms[b]] = tensor_from_vector(rep[4:])
-            a.load_mass[self._point_loads[b]] = rep[:4]
-        self.chain.refresh_terms()
+        K.set_parameters(
+            self.theta,
+            self._rep,
+            self._point_term_index,
+            self._tensor_term_index,
+            self._point_load_index,
+            a.term_mass,
+            a.term_inertia,
+            a.load_mass,
+            a.term_slot,
+            a.mass_point_mass,
+            a.mass_point_inertia,
+        )
 
     # ---------------------------------------------------------------- model protocol
     def input_matrix(self) -> np.ndarray | None:
@@ -221,31 +233,23 @@ class ConsistentChainModel(ChainModel):
 
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """Φ (n_θ × nv): ``compensation(θ) − compensation(0) = Φᵀ θ`` for the consistent
-        factorisation (module docstring)."""
+        factorisation (module docstring; :func:`iorac_mj.kernels.consistent_body.regressor`)."""
         ch = self.chain
-        zeta = np.asarray(zeta, float)
-        zeta_dot = np.asarray(zeta_dot, float)
-        jac, jac_dot = ch.jac, ch.jac_dot
-        rotation = ch.arrays.rotation
-        g = ch.gravity
         out = np.empty((len(self.theta), ch.nv))
-        rep = np.empty((N_STANDARD, ch.nv))
-        for b, spec in enumerate(self.uncertain):
-            rows = self._point_rows[b]
-            Jv, Jvd = jac[rows, :3], jac_dot[rows, :3]  # (4, 3, nv)
-            acc = Jv @ zeta_dot + Jvd @ zeta  # (4, 3)
-            rep[:4] = np.einsum("ikn,ik->in", Jv, acc)
-            rep[:4] += g * Jv[:, 2]
-            o = self._origin_rows[b]
-            Jw = jac[o, 3:]
-            R = rotation[spec.body_id].reshape(3, 3)
-            a_body = R.T @ (Jw @ zeta_dot + jac_dot[o, 3:] @ zeta)
-            b_body = R.T @ (Jw @ zeta)
-            w_body = R.T @ (Jw @ ch.qd)
-            Eb = self._basis @ b_body  # (6, 3)
-            inner = self._basis @ a_body + np.cross(w_body, Eb)
-            rep[4:] = inner @ (R.T @ Jw)
-            out[N_STANDARD * b : N_STANDARD * (b + 1)] = self.representation[b].T @ rep
+        K.regressor(
+            ch.jac,
+            ch.jac_dot,
+            ch.arrays.rotation,
+            self._point_rows,
+            self._origin_rows,
+            self._body_ids,
+            self._rep,
+            ch.gravity,
+            ch.qd,
+            np.asarray(zeta, float),
+            np.asarray(zeta_dot, float),
+            out,
+        )
         return out
 
     def control_terms(
