@@ -584,3 +584,28 @@ def test_cli_refuses_the_consistent_body_with_the_original_plant(tmp_path):
     assert "--plant rigid" in lines[0]
     assert not out.exists() and not out.parent.exists()
     assert list(cwd.iterdir()) == []
+
+
+def test_predicted_null_offsets_solve_the_overlapping_directions_jointly():
+    """The three consistent directions share entries: from any θ₀ whose Γ-weighted
+    components along them equal those of θ* + Nα (θ₀ − θ* − Nα = Γ⁻¹v with Nᵀv = 0), the
+    prediction is α itself (the study's disjoint directions give the one-by-one formula)."""
+    from iorac_mj.studies.arm4d import gamma_inv
+
+    directions = list(arm4d_ident.null_directions("link34", "consistent").values())
+    N = np.column_stack(directions)
+    gi = gamma_inv("link34", "consistent")
+    assert np.abs(np.triu(N.T @ (N / gi[:, None]), 1)).max() > 0.1  # they do overlap
+    rng = np.random.default_rng(5)
+    star = arm4d.theta_star("link34", "consistent")
+    for _ in range(5):
+        alpha = rng.normal(0.0, 0.3, 3)
+        v = rng.normal(size=20)
+        v -= N @ np.linalg.lstsq(N, v, rcond=None)[0]  # Nᵀv = 0
+        theta0 = star + N @ alpha + gi * v
+        got = arm4d_ident.predicted_null_offsets(directions, theta0, star, gi)
+        np.testing.assert_allclose(got, alpha, rtol=0, atol=1e-12)
+    study = list(arm4d_ident.null_directions("link34").values())
+    gi_study, star_study = gamma_inv("link34"), arm4d.theta_star("link34")
+    one_by_one = [arm4d_ident.predicted_null_offset(n, np.zeros(14), star_study, gi_study) for n in study]
+    assert list(arm4d_ident.predicted_null_offsets(study, np.zeros(14), star_study, gi_study)) == one_by_one

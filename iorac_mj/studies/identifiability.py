@@ -75,14 +75,17 @@ def arm4d_report(
     pnames = list(arm4d.parameter_names(case, uncertain_body))
     nulls = {}
     gamma = 1.0 / np.asarray(gamma_inv, float)
-    for name, n in arm4d_ident.null_directions(case, uncertain_body).items():
-        alpha = arm4d_ident.predicted_null_offset(n, theta0, theta_true, gamma_inv)
+    directions = arm4d_ident.null_directions(case, uncertain_body)
+    alphas = arm4d_ident.predicted_null_offsets(list(directions.values()), theta0, theta_true, gamma_inv)
+    # the predicted error of every entry: all directions together (they may share entries)
+    predicted = sum((a * n for a, n in zip(alphas, directions.values(), strict=True)), np.zeros(len(pnames)))
+    for (name, n), alpha in zip(directions.items(), alphas, strict=True):
         support = np.flatnonzero(n)
         w = gamma * n
         nulls[name] = {
             "coefficients": {pnames[j]: float(n[j]) for j in support},
-            "predicted_offset": alpha,
-            "predicted_entry_errors": {pnames[j]: float(alpha * n[j]) for j in support},
+            "predicted_offset": float(alpha),
+            "predicted_entry_errors": {pnames[j]: float(predicted[j]) for j in support},
             "final_entry_errors": {pnames[j]: float(p_hat[-1, j] - theta_true[j]) for j in support},
             "conserved_drift": float(abs(w @ (p_hat[-1] - theta0))),
             "conserved_scale": float(np.abs(w * (p_hat[-1] - theta0)).max()),
@@ -104,8 +107,11 @@ def arm4d_predicted_com_errors(
     ``link4``: 0)."""
     star = arm4d.theta_star(case, uncertain_body)
     theta = star
-    for n in arm4d_ident.null_directions(case, uncertain_body).values():
-        theta = theta + arm4d_ident.predicted_null_offset(n, theta0, star, gamma_inv) * n
+    directions = list(arm4d_ident.null_directions(case, uncertain_body).values())
+    for alpha, n in zip(
+        arm4d_ident.predicted_null_offsets(directions, theta0, star, gamma_inv), directions, strict=True
+    ):
+        theta = theta + alpha * n
     coms = arm4d.estimated_com(theta, case, uncertain_body)
     return {f"link{k}": float(np.linalg.norm(v - arm4d.true_com_of_difference(k))) for k, v in coms.items()}
 

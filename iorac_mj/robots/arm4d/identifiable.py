@@ -53,6 +53,7 @@ from iorac_mj.robots.arm4d.controller_model import CASES, parameter_names
 __all__ = [
     "null_directions",
     "predicted_null_offset",
+    "predicted_null_offsets",
     "first_moments",
     "identifiable_quantities",
     "identifiable_matrix",
@@ -139,6 +140,24 @@ def predicted_null_offset(
     (Γ = diag(1/``gamma_inv``)) leaves when every other direction has converged."""
     w = np.asarray(direction, float) / np.asarray(gamma_inv, float)
     return float(w @ (np.asarray(theta0, float) - np.asarray(theta_star, float)) / (w @ direction))
+
+
+def predicted_null_offsets(
+    directions: Sequence[np.ndarray], theta0: np.ndarray, theta_star: np.ndarray, gamma_inv: np.ndarray
+) -> np.ndarray:
+    """α (one per direction) with θ̂ → θ* + Σ α_i n_i: the offsets that the conserved
+    n_iᵀΓθ̂ leave when every other direction has converged, α = (NᵀΓN)⁻¹ NᵀΓ(θ₀ − θ*).
+    Directions with disjoint supports (the study's body) decouple into
+    :func:`predicted_null_offset` each (computed so, to the same bits); the consistent
+    body's three overlap and are solved jointly."""
+    if len(directions) == 0:
+        return np.zeros(0)
+    N = np.column_stack([np.asarray(n, float) for n in directions])
+    G = N.T @ (N / np.asarray(gamma_inv, float)[:, None])
+    if np.count_nonzero(G - np.diag(np.diag(G))) == 0:
+        return np.array([predicted_null_offset(n, theta0, theta_star, gamma_inv) for n in directions])
+    rhs = N.T @ ((np.asarray(theta0, float) - np.asarray(theta_star, float)) / np.asarray(gamma_inv, float))
+    return np.linalg.solve(G, rhs)
 
 
 def _bodies(case: str) -> list[P.UncertainBody]:
