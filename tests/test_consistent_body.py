@@ -512,10 +512,14 @@ def test_pseudo_inertia_projection_is_feasible_and_optimal():
 # ---------------------------------------------------------------------------------------
 # closed loops on the rigid plant
 # ---------------------------------------------------------------------------------------
-def _run(**kw) -> dict[str, np.ndarray]:
+def _run_case(**kw):
     config = Arm4DConfig(scenario="link34", plant="rigid", **kw)
     reference = reference_for(config, sample_count(config.duration, arm4d.TIMESTEP))
-    return run_one(config, "iorac", reference, progress=False).arrays
+    return run_one(config, "iorac", reference, progress=False)
+
+
+def _run(**kw) -> dict[str, np.ndarray]:
+    return _run_case(**kw).arrays
 
 
 def test_robust_law_keeps_every_estimate_physically_consistent_and_is_deterministic():
@@ -523,7 +527,12 @@ def test_robust_law_keeps_every_estimate_physically_consistent_and_is_determinis
     every sample while the estimate moves; the study's law leaves the set at once (so the
     projection is what keeps it there); the same run twice gives identical arrays."""
     kw = dict(duration=3.0, uncertain_body="consistent", adaptation="robust")
-    a = _run(**kw)
+    res = _run_case(**kw)
+    a = res.arrays
+    # metrics count the ticks (one per 4 ms from t = h: the original fidelity) and the
+    # projection's active calls, which must be some: the study's law leaves Θ (below)
+    counts = res.metrics["robust_adaptation"]
+    assert counts["updates"] == 750 and 0 < counts["projection_active"] <= counts["updates"] + 1
     p_hat = a["p_hat"]
     assert p_hat.shape == (len(a["t"]), 20) and len(a["t"]) == 1501
     assert tuple(a["p_names"]) == tuple(arm4d.parameter_names("link34", "consistent"))

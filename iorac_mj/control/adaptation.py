@@ -553,6 +553,7 @@ class RobustAdaptation:
         self.projection = projection
         self.rest_gain = rest_gain
         self.rest_leakage = float(rest_leakage)
+        self.updates = 0  # diagnostics: ticks updated
         self._start()
 
     def _start(self) -> None:
@@ -569,6 +570,12 @@ class RobustAdaptation:
         self.last_prediction_error: np.ndarray | None = None
         self.last_regressor: np.ndarray | None = None
 
+    def diagnostics(self) -> dict[str, int]:
+        """Counts since construction: ``updates`` (ticks) and ``projection_active`` (calls,
+        reset included, on which the projection moved the estimate; 0 without one)."""
+        active = 0 if self.projection is None else int(self.projection.active_calls)
+        return {"updates": self.updates, "projection_active": active}
+
     def reset(self, theta0: np.ndarray) -> np.ndarray:
         self._start()
         theta = np.asarray(theta0, float).copy()
@@ -580,6 +587,7 @@ class RobustAdaptation:
         self, theta: np.ndarray, Phi: np.ndarray, xi: np.ndarray, qd: np.ndarray, force: np.ndarray
     ) -> np.ndarray:
         c, dt, idx = self.config, self.dt, self.idx
+        self.updates += 1
         th = np.asarray(theta, float).copy()
         s = Phi @ xi
         W = e = None

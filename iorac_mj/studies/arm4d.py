@@ -299,6 +299,8 @@ def run_one(
     res = CaseResult(controller_name, arrays.result(), wall_time=wall)
     res.metrics = run_metrics(config, res.arrays)
     res.metrics["feedback_gain_diagonal"] = np.diag(controller.feedback_gain()).tolist()
+    if controller.adaptation is not None:  # how often Θ's boundary was met (robust update)
+        res.metrics["robust_adaptation"] = controller.adaptation.diagnostics()
     res.metrics["wall_time_s"] = wall
     return res
 

@@ -435,6 +435,8 @@ def run_one(
         info={"closure": dict(closure.worst), "interaction": interaction_metrics(interaction, att)},
     )
     res.metrics = run_metrics(res)
+    if controller.inner.adaptation is not None:  # how often Θ's boundary was met (robust update)
+        res.metrics["robust_adaptation"] = controller.inner.adaptation.diagnostics()
     a = res.arrays
     res.metrics["identifiable"] = tawe_report(
         a["t"],

@@ -512,9 +512,8 @@ def run_case(
     else:
         model = WkiIORACModel(observer, bmflc, config.bmflc_update, regressor_rotation=rotation)
         g = gains(config, n_bmflc)
-    controller = TaweInputs(
-        IORACController(model, g, adaptation=robust_law(config, model, g, frozen)), observer
-    )
+    iorac = IORACController(model, g, adaptation=robust_law(config, model, g, frozen))
+    controller = TaweInputs(iorac, observer)
     recorder = ArrayRecorder(extras=WKI_EXTRAS + ("xi", "lyapunov"))
     interaction = InteractionRecorder()
     t0 = time.perf_counter()
@@ -539,6 +538,8 @@ def run_case(
         **case_metrics(arrays, wall, config.duration),
         "interaction": interaction_metrics(interaction, config.attachment),
     }
+    if iorac.adaptation is not None:  # how often Θ's boundary was met (robust update)
+        metrics["robust_adaptation"] = iorac.adaptation.diagnostics()
     if diverged is not None:
         why = Undefined(f"the run diverged at t = {diverged.time:.3f} s")
         for key in ("rms_error", "max_error", "tremor_band_power"):
