@@ -393,12 +393,23 @@ def summary_rows(results: Sequence[CaseResult]) -> list[dict[str, Any]]:
     return rows
 
 
-def estimate_rows(res: CaseResult) -> list[dict[str, Any]]:
+def estimate_rows(res: CaseResult, config: Arm4DConfig) -> list[dict[str, Any]]:
+    """Masses and COM errors of the uncertain bodies, each marked with whether the dynamics
+    determine it on its own (links 3+4: the per-body COMs never are, along the shared x axis;
+    with consistent bodies neither are the per-body masses, only m3 + m4: A11, A13.3)."""
+    both = config.case == "link34"
+    mass_alone = not (both and config.uncertain_body == "consistent")
     rows = []
     for name, v in res.metrics["parameters"].items():
         if name.startswith("m"):
             rows.append(
-                {"parameter": name, "estimate": v["estimate"], "true": v["true"], "error": v["error"]}
+                {
+                    "parameter": name,
+                    "estimate": v["estimate"],
+                    "true": v["true"],
+                    "error": v["error"],
+                    "identifiable alone": "yes" if mass_alone else "no",
+                }
             )
     for link, v in res.metrics["unknown_body_com"].items():
         rows.append(
@@ -407,6 +418,7 @@ def estimate_rows(res: CaseResult) -> list[dict[str, Any]]:
                 "estimate": v["error_norm"],
                 "true": 0.0,
                 "error": v["error_norm"],
+                "identifiable alone": "no" if both else "yes",
             }
         )
     return rows
@@ -835,7 +847,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
         tables: list[tuple[str, Any]] = [(title, summary_rows(results))]
         notes: list[str] = []
         if self.scenario != "disturbance":
-            tables.append(("parameter estimates at the end of the run", estimate_rows(results[0])))
+            tables.append(("parameter estimates at the end of the run", estimate_rows(results[0], config)))
             tables.append(
                 (
                     "identifiable quantities at the end of the run (docs/arm4d.md "
