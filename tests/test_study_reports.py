@@ -156,6 +156,10 @@ def test_wki_frozen_cases(wki_frozen_run):
     assert np.all(np.isfinite(m["runs"]["tremor_passive_frozen"]["rms_error"]))
     bad = m["runs"]["tremor_active_frozen"]
     assert 0.1 < bad["diverged_at_s"] < 0.5 and bad["rms_error"] == [None, None]
+    # its interaction statistics measure the blow-up: null, the strap's description kept
+    assert bad["interaction"]["force_rms"] is None and bad["interaction"]["moment_axes_rms"] == [None] * 3
+    assert bad["interaction"]["strap"] == "rigid"
+    assert np.isfinite(m["runs"]["tremor_active"]["interaction"]["force_rms"])
     assert "runs.tremor_active_frozen.rms_error[0]" in m["undefined"]
     assert m["tremor_band_power_reduction_frozen"] == [None, None]
     assert len(m["tremor_band_power_reduction"]) == 2 and all(v > 0 for v in m["tremor_band_power_reduction"])

@@ -358,6 +358,24 @@ class InteractionRecorder:
         self.power = self.power[: self.count]
 
 
+#: the measured entries of :func:`interaction_metrics` (the rest describe the attachment)
+INTERACTION_STATISTICS = (
+    "force_rms",
+    "force_peak",
+    "force_axes_rms",
+    "moment_rms",
+    "moment_peak",
+    "moment_axes_rms",
+    "power_mean",
+    "power_rms",
+    "power_peak",
+    "displacement_rms",
+    "displacement_peak",
+    "rotation_rms",
+    "rotation_peak",
+)
+
+
 def interaction_metrics(rec: InteractionRecorder, attachment: tawe.Attachment) -> dict[str, Any]:
     """metrics.json ``interaction``: RMS and peak of the force and moment magnitudes
     (and per IMU2 axis), mean, RMS and peak |power|, work, RMS and peak of the relative

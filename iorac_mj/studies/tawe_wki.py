@@ -98,6 +98,7 @@ from iorac_mj.studies.base import (
 )
 from iorac_mj.studies.metrics import Undefined
 from iorac_mj.studies.tawe import (
+    INTERACTION_STATISTICS,
     ROBUST_BOUNDS,
     InteractionRecorder,
     TaweTorqueController,
@@ -544,6 +545,10 @@ def run_case(
         why = Undefined(f"the run diverged at t = {diverged.time:.3f} s")
         for key in ("rms_error", "max_error", "tremor_band_power"):
             metrics[key] = [why, why]
+        # the interaction statistics of a diverged run measure the divergence, not the strap
+        inter = metrics["interaction"]
+        for key in INTERACTION_STATISTICS:
+            inter[key] = [why] * len(inter[key]) if isinstance(inter[key], list) else why
         metrics["real_time_factor"] = diverged.time / wall if wall > 0 else why
         metrics["diverged_at_s"] = diverged.time
         metrics["diverged_reason"] = str(diverged)
