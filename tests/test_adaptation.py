@@ -402,6 +402,17 @@ def test_arm4d_adaptation_option_is_recorded_and_default_logs_are_unchanged():
     assert S.build_controller(study, "iorac", _kin()).adaptation is None
     with pytest.raises(ValueError, match="unknown adaptation"):
         S.Arm4DConfig(scenario="link4", adaptation="fast")
+    # the projection ablation: robust only, recorded, no projection in the law
+    assert "projection" not in S.log_options(robust) and "uncertain_body" not in S.log_options(robust)
+    ablation = S.Arm4DConfig(scenario="link4", adaptation="robust", projection=False)
+    assert S.log_options(ablation)["projection"] is False
+    assert S.adaptation_record(ablation)["robust_adaptation"]["projection"] == {
+        "set": "none (--no-projection)"
+    }
+    assert S.build_controller(ablation, "iorac", _kin()).adaptation.projection is None
+    assert S.build_controller(robust, "iorac", _kin()).adaptation.projection is not None
+    with pytest.raises(ValueError, match="--adaptation robust"):
+        S.Arm4DConfig(scenario="link4", projection=False)
 
 
 def test_theta_star_and_theta0_are_inside_the_arm4d_sets():

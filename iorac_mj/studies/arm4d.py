@@ -93,6 +93,7 @@ class Arm4DConfig:
     theta0: str = "zero"  # or "true"
     adaptation: str = "study"  # or "robust" (docs/arm4d.md A12)
     uncertain_body: str = "study"  # or "consistent" (rigid plant, docs/arm4d.md A13)
+    projection: bool = True  # robust update only: project onto Θ (False: the ablation)
 
     def __post_init__(self) -> None:
         if self.adaptation not in ADAPTATIONS:
@@ -115,6 +116,8 @@ class Arm4DConfig:
         if self.theta0 not in ("zero", "true"):
             raise ConfigError(f"theta0 must be 'zero' or 'true', got {self.theta0!r}")
         T.check_uncertain_body(self.uncertain_body, self.plant)
+        if not self.projection and self.adaptation != "robust":
+            raise ConfigError("--no-projection applies to the robust update only (--adaptation robust)")
 
     @property
     def case(self) -> str:
@@ -189,7 +192,7 @@ def build_controller(config: Arm4DConfig, controller: str, kin_model) -> IORACCo
             gains.gamma_inv,
             gains.dt,
             ControlTermsIdentification(model),
-            projection=robust_projection(config.case, config.uncertain_body),
+            projection=robust_projection(config.case, config.uncertain_body) if config.projection else None,
         )
     return IORACController(model, gains, theta0=theta0, true_parameters=theta_true, adaptation=adaptation)
 
@@ -247,6 +250,8 @@ def adaptation_record(config: Arm4DConfig) -> dict[str, Any]:
                 "m_max": ROBUST_BOUNDS["m_max"],
                 "r_bound": ROBUST_BOUNDS["r_gyr"],
             }
+        if not config.projection:
+            projection = {"set": "none (--no-projection)"}
         out["robust_adaptation"] = {**RobustAdaptationConfig().as_dict(), "projection": projection}
     return out
 
@@ -259,6 +264,8 @@ def log_options(config: Arm4DConfig) -> dict[str, Any]:
         d.pop("adaptation")
     if config.uncertain_body == "study":
         d.pop("uncertain_body")
+    if config.projection:
+        d.pop("projection")
     return d
 
 
@@ -738,6 +745,12 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
             "least squares on the dynamics + the tracking term + projection onto physical "
             "parameters, docs/arm4d.md A12)",
         )
+        p.add_argument(
+            "--no-projection",
+            action="store_true",
+            help="with --adaptation robust: no projection onto physical parameters (an ablation, "
+            "docs/arm4d.md A13.6)",
+        )
 
     def configure(self, args: argparse.Namespace) -> Arm4DConfig:
         controllers: tuple[str, ...] = ("iorac",)
@@ -769,6 +782,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
             c1=args.c1,
             adaptation=args.adaptation,
             uncertain_body=args.uncertain_body,
+            projection=not args.no_projection,
         )
         for c in controllers:  # the stability conditions, checked before anything is written
             gains_for(config, c.removesuffix(FROZEN_SUFFIX))
