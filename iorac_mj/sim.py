@@ -472,7 +472,9 @@ def simulate(
                     out = controller.compute(meas, ref)
                 except SimulationError:
                     raise
-                except UserError as exc:  # e.g. no closed pose for the measured state
+                except (UserError, FloatingPointError, np.linalg.LinAlgError) as exc:
+                    # e.g. no closed pose for the measured state, or a projection or solve
+                    # that a diverging loop broke: the state check names the divergence first
                     _check_rows(log, checked, k + 1, h, names, max_speed)
                     raise SimulationError(t, "controller", f"failed: {exc}") from exc
                 u = np.asarray(out.u, dtype=float)

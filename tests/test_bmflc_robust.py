@@ -7,6 +7,7 @@ determinism of a robust run."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -292,6 +293,8 @@ SHORT = ["--duration", "0.3", "--identification", "0.3", "--no-progress", "--no-
         (["--tremor", "{short}", "--tremor-model", "fm"], "choose one"),
         (["--bmflc", "robust", "--adaptation", "study"], "--bmflc robust runs on the robust adaptation"),
         (["--tremor-model", "chirp"], "--tremor-model"),
+        (["--bmflc-mu", "0.2"], "--bmflc-mu sets the robust bank's gain: it needs --bmflc robust"),
+        (["--bmflc", "robust", "--bmflc-mu", "0"], "--bmflc-mu"),
     ],
 )
 def test_tawe_wki_tremor_options_bad_input_is_one_line_exit_2_and_writes_nothing(
@@ -413,3 +416,17 @@ def test_frozen_hand_model_terms_have_the_bmflc_rows_only():
     assert Phi.shape == (len(model.parameter_names), 2) == (bank.n_parameters, 2)
     np.testing.assert_allclose(Phi, model.regressor(zeta, zeta_dot), rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(force, model.compensation(zeta, zeta_dot), rtol=1e-12, atol=1e-12)
+
+
+def test_bmflc_mu_scales_the_bank_gain_and_is_recorded():
+    """``--bmflc-mu``: the bank's per-tick gain is μ M̂_jj / (N Δt²) with the given μ, the
+    config records it, and the default run's logs do not carry it."""
+    base = tawe_wki.TaweWkiConfig(identification=0.02, duration=0.02, bmflc="robust", adaptation="robust")
+    double = replace(base, bmflc_mu=2 * ROBUST_MU)
+    assert tawe_wki.issue16_record(double)["bmflc_robust"]["mu"] == 2 * ROBUST_MU
+    assert "bmflc_mu" not in tawe_wki.log_options(base)
+    assert tawe_wki.log_options(double)["bmflc_mu"] == 2 * ROBUST_MU
+
+    M = np.diag([1.7, 1.5])
+    a, b = (NormalisedBankGain(lambda: M, 26, mu, 0.004) for mu in (ROBUST_MU, 2 * ROBUST_MU))
+    np.testing.assert_allclose(b(), 2 * a())

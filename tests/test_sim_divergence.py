@@ -146,3 +146,26 @@ def test_a_clean_run_passes_every_check():
         plant, Constant(1.0), reference(50), control_every=1, recorders=[rec], progress=False, check_every=7
     )
     assert rec.ok is True and rec.count == 50 and plant.stepped == 49
+
+
+@pytest.mark.parametrize(
+    "error", [FloatingPointError("no feasible point"), np.linalg.LinAlgError("singular")]
+)
+def test_a_controller_broken_by_its_numerics_ends_the_run_as_a_simulation_error(error):
+    """A projection or a solve that fails inside the controller (e.g. on a diverging loop's
+    estimates) stops the run like a divergence, at its tick and naming the controller,
+    instead of ending in a traceback; the state check runs first, so a state that already
+    left the sane range is named instead."""
+
+    class Breaks(Constant):
+        def compute(self, measurement, ref):
+            if self.calls == 9:
+                raise error
+            return super().compute(measurement, ref)
+
+    err, rec = run(FaultySlide(), Breaks(0.0))
+    assert err.quantity == "controller" and str(error) in err.reason
+    assert err.time == pytest.approx(9 * H, abs=1e-12)
+    assert rec.ok is False and rec.count == 9  # the samples before the failed tick
+    err, _ = run(FaultySlide(fast_at=5), Breaks(0.0), check_every=1000)
+    assert err.quantity == "qvel[x]" and err.time == pytest.approx(5 * H, abs=1e-12)

@@ -160,6 +160,7 @@ class TaweWkiConfig:
     adaptation: str = "study"  # or "robust" (docs/tawe.md T19)
     tremor_model: str = "tones"  # fm, narrowband (docs/tawe.md T20.4), csv (tremor_csv)
     tremor_csv: str | None = None
+    bmflc_mu: float = ROBUST_MU  # --bmflc robust: the normalised gain μ (docs/tawe.md T20.3)
 
     def __post_init__(self) -> None:
         if self.adaptation not in ADAPTATIONS:
@@ -177,6 +178,10 @@ class TaweWkiConfig:
             raise ConfigError(
                 f"unknown tremor model {self.tremor_model!r}; choose one of {', '.join(TREMOR_MODELS)}"
             )
+        if self.bmflc_mu != ROBUST_MU and self.bmflc != "robust":
+            raise ConfigError("--bmflc-mu sets the robust bank's gain: it needs --bmflc robust")
+        if not (math.isfinite(self.bmflc_mu) and self.bmflc_mu > 0):
+            raise ConfigError(f"--bmflc-mu must be a positive number, got {self.bmflc_mu}")
         if (self.tremor_model == "csv") != (self.tremor_csv is not None):
             raise ConfigError("tremor model 'csv' goes with a tremor CSV file (--tremor) and only with one")
 
@@ -604,7 +609,7 @@ def config_dict(config: TaweWkiConfig) -> dict[str, Any]:
 # issue 16: robust adaptation and BMFLC, tremor models (docs/tawe.md T19, T20)
 # ---------------------------------------------------------------------------------------
 #: the options issue 16 added, with the values that leave a run as the study's
-ISSUE16_DEFAULTS = {"adaptation": "study", "tremor_model": "tones", "tremor_csv": None}
+ISSUE16_DEFAULTS = {"adaptation": "study", "tremor_model": "tones", "tremor_csv": None, "bmflc_mu": ROBUST_MU}
 
 
 def tremor_for(config: TaweWkiConfig, signals: Signals, t: np.ndarray) -> np.ndarray:
@@ -628,7 +633,9 @@ def robust_law(
     if config.adaptation != "robust":
         return None
     bank = model.bmflc is not None and config.bmflc == "robust"
-    rest_gain = NormalisedBankGain(model.mass_matrix, model.bmflc.n_freq, ROBUST_MU, g.dt) if bank else None
+    rest_gain = (
+        NormalisedBankGain(model.mass_matrix, model.bmflc.n_freq, config.bmflc_mu, g.dt) if bank else None
+    )
     if frozen:
         if not bank:
             return None
@@ -662,7 +669,7 @@ def issue16_record(config: TaweWkiConfig) -> dict[str, Any]:
             "regressor_rotation": "hand_adjust",
         }
     if config.bmflc == "robust":
-        out["bmflc_robust"] = {"mu": ROBUST_MU, "leakage_per_s": ROBUST_LEAKAGE, "band_hz": [2.0, 7.0]}
+        out["bmflc_robust"] = {"mu": config.bmflc_mu, "leakage_per_s": ROBUST_LEAKAGE, "band_hz": [2.0, 7.0]}
     return out
 
 
@@ -894,6 +901,13 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             "--gamma3", type=cli.positive_float, default=10.0, help="BMFLC adaptation gain Γ3 (default 10)"
         )
         p.add_argument(
+            "--bmflc-mu",
+            type=cli.positive_float,
+            default=ROBUST_MU,
+            help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}; the "
+            "simulated loop's limit is about 0.2, docs/tawe.md T20.3)",
+        )
+        p.add_argument(
             "--bmflc-frequencies",
             type=int,
             default=None,
@@ -973,6 +987,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             adaptation=adaptation,
             tremor_model="csv" if args.tremor is not None else (args.tremor_model or "tones"),
             tremor_csv=None if args.tremor is None else str(args.tremor),
+            bmflc_mu=args.bmflc_mu,
         )
 
     def prepare(self, config: TaweWkiConfig, out: cli.OutputDir, progress: bool) -> WkiPrepared:
