@@ -223,7 +223,7 @@ def _numpy_regressor(model, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarra
 
 @pytest.mark.parametrize("case", CASES)
 def test_the_compiled_kernels_equal_their_numpy_oracle(kin_model, rel_err, case):
-    """The kernels of iorac_mj/kernels/consistent_body.py: the regressor equals the NumPy
+    """The consistent-body kernels of iorac_mj/kernels/iorac_chain.py: the regressor equals the NumPy
     oracle above (exact J̇) and set_parameters leaves the chain with the masses, tensors and
     loads that the representation T θ_b gives, summed per mass point."""
     model = _model(kin_model, case)

@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 from iorac_mj.dynamics.chain import BodyTerm, ChainDynamics, ChainModel, PointLoad, factorization_code
-from iorac_mj.kernels import consistent_body as K
+from iorac_mj.kernels import iorac_chain as K
 
 #: names of a body's standard parameters, local order
 STANDARD_PARAMETER_SUFFIXES = ("m", "hx", "hy", "hz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
@@ -209,10 +209,10 @@ class ConsistentChainModel(ChainModel):
     # -------------------------------------------------------------------- parameters
     def set_parameters(self, theta: np.ndarray) -> None:
         """Use θ (concatenated θ_b) from now on: the representation's point masses,
-        tensors and weights (:func:`iorac_mj.kernels.consistent_body.set_parameters`)."""
+        tensors and weights (:func:`iorac_mj.kernels.iorac_chain.consistent_set_parameters`)."""
         self.theta[:] = theta
         a = self.chain.arrays
-        K.set_parameters(
+        K.consistent_set_parameters(
             self.theta,
             self._rep,
             self._point_term_index,
@@ -233,10 +233,10 @@ class ConsistentChainModel(ChainModel):
 
     def regressor(self, zeta: np.ndarray, zeta_dot: np.ndarray) -> np.ndarray:
         """Φ (n_θ × nv): ``compensation(θ) − compensation(0) = Φᵀ θ`` for the consistent
-        factorisation (module docstring; :func:`iorac_mj.kernels.consistent_body.regressor`)."""
+        factorisation (module docstring; :func:`iorac_mj.kernels.iorac_chain.consistent_regressor`)."""
         ch = self.chain
         out = np.empty((len(self.theta), ch.nv))
-        K.regressor(
+        K.consistent_regressor(
             ch.jac,
             ch.jac_dot,
             ch.arrays.rotation,
