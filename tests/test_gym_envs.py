@@ -592,3 +592,42 @@ def test_readme_environment_snippets_run():
     # the table names every registered ID
     for env_id in IDS:
         assert f"`{env_id}`" in section
+
+
+def test_arm4d_iorac_options_reach_the_residual_controller():
+    """``iorac_options``: the rigid plant with the consistent bodies and the robust update
+    gives the 20-parameter controller the study builds for the same options (same torques
+    and estimates over the first steps, zero action); unknown or inconsistent options are
+    one ConfigError at construction."""
+    from iorac_mj.errors import ConfigError
+    from iorac_mj.robots import arm4d
+    from iorac_mj.sim import ArrayRecorder, simulate
+    from iorac_mj.studies import arm4d as arm4d_study
+
+    options = {"uncertain_body": "consistent", "adaptation": "robust"}
+    env = make("iorac_mj/Arm4DTrack-v0", time_limit=0.04, residual=True, plant="rigid", iorac_options=options)
+    env.reset(seed=3)
+    assert len(env.unwrapped.parameter_names) == 20
+    torques = []
+    for _ in range(env.unwrapped.task.n_steps):
+        _, _, _, _, info = env.step(np.zeros(4, np.float32))
+        torques.append(info["torque"])
+    config = arm4d_study.Arm4DConfig(scenario="link34", seed=3, plant="rigid", **options)
+    n = 2 * len(torques) + 1
+    arrays = ArrayRecorder()
+    simulate(
+        arm4d.Arm4DPlant(plant="rigid", scene=True),
+        arm4d_study.build_controller(config, "iorac", arm4d.load(plant="original")),
+        arm4d_study.reference_for(config, n),
+        control_every=2,
+        first_tick=0,
+        recorders=[arrays],
+        progress=False,
+    )
+    a = arrays.result()
+    np.testing.assert_allclose(np.array(torques), a["u"][:-1:2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(info["parameter_estimates"], a["p_hat"][-1], rtol=0, atol=1e-12)
+    with pytest.raises(ConfigError, match="unknown"):
+        make("iorac_mj/Arm4DTrack-v0", iorac_options={"gains": "study"})
+    with pytest.raises(ConfigError, match="rigid plant"):
+        make("iorac_mj/Arm4DTrack-v0", iorac_options={"uncertain_body": "consistent"})

@@ -22,6 +22,7 @@ unknown, :func:`iorac_mj.studies.arm4d.build_controller`), ticking at t = 0, 4 m
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -57,6 +58,10 @@ class Physics(RobotPhysics):
         return self.site_position("end")
 
 
+#: the Arm4DConfig fields an environment's IO-RAC controller may take (``iorac_options``)
+IORAC_OPTIONS = ("fidelity", "uncertain_body", "adaptation", "projection", "theta0", "adapt")
+
+
 class Arm4DTask(TrackingTask):
     """The Arm4D tasks' common part.
 
@@ -66,6 +71,10 @@ class Arm4DTask(TrackingTask):
             inertias, COMs, the joint damping; the disturbance amplitude).
         plant: ``"original"`` (the study's plant) or ``"rigid"``.
         disturbance: the study's joint disturbance (``track`` only).
+        iorac_options: fields of :class:`~iorac_mj.studies.arm4d.Arm4DConfig` for the
+            model-based IO-RAC controller (``residual=True``), among :data:`IORAC_OPTIONS`,
+            e.g. ``{"uncertain_body": "consistent", "adaptation": "robust"}`` with the rigid
+            plant (docs/arm4d.md A12, A13); default the study's.
     """
 
     domain = "arm4d"
@@ -81,11 +90,17 @@ class Arm4DTask(TrackingTask):
         randomize: Any = False,
         plant: str = "original",
         disturbance: bool = False,
+        iorac_options: Mapping[str, Any] | None = None,
     ):
         if plant not in robot.PLANTS:
             raise ConfigError(f"plant must be one of {', '.join(robot.PLANTS)}, got {plant!r}")
         self.plant_kind = plant
         self.disturbance = bool(disturbance)
+        self.iorac_options = dict(iorac_options or {})
+        unknown = sorted(set(self.iorac_options) - set(IORAC_OPTIONS))
+        if unknown:
+            raise ConfigError(f"iorac_options: unknown {unknown}; choose from {', '.join(IORAC_OPTIONS)}")
+        self.study_config()  # invalid values fail here, with the study's message
         super().__init__(time_limit=time_limit, randomize=randomize)
 
     def study_config(self, seed: int = 0):
@@ -93,7 +108,7 @@ class Arm4DTask(TrackingTask):
         from iorac_mj.studies import arm4d as study
 
         scenario = "disturbance" if self.disturbance else "link34"
-        return study.Arm4DConfig(scenario=scenario, seed=seed, plant=self.plant_kind)
+        return study.Arm4DConfig(scenario=scenario, seed=seed, plant=self.plant_kind, **self.iorac_options)
 
     def nominal_parameters(self) -> robot.Arm4DParameters:
         return robot.DEFAULT_PARAMETERS
@@ -181,7 +196,7 @@ class Arm4DEnv(TrackingEnv):
 
     Args:
         task: ``"track"`` or ``"hold"``.
-        time_limit, randomize, plant, disturbance: see :class:`Arm4DTask`.
+        time_limit, randomize, plant, disturbance, iorac_options: see :class:`Arm4DTask`.
         residual, residual_scale, render_mode, width, height: see
             :class:`~iorac_mj.envs.gym_env.TrackingEnv`.
     """
@@ -196,6 +211,7 @@ class Arm4DEnv(TrackingEnv):
         randomize: Any = False,
         plant: str = "original",
         disturbance: bool = False,
+        iorac_options: Mapping[str, Any] | None = None,
         residual: bool = False,
         residual_scale: float = 0.1,
         render_mode: str | None = None,
@@ -205,7 +221,13 @@ class Arm4DEnv(TrackingEnv):
         tasks = {"track": Arm4DTrack, "hold": Arm4DHold}
         if task not in tasks:
             raise ConfigError(f"unknown Arm4D task {task!r}; choose from {', '.join(tasks)}")
-        logic = tasks[task](time_limit=time_limit, randomize=randomize, plant=plant, disturbance=disturbance)
+        logic = tasks[task](
+            time_limit=time_limit,
+            randomize=randomize,
+            plant=plant,
+            disturbance=disturbance,
+            iorac_options=iorac_options,
+        )
         super().__init__(
             logic,
             render_mode=render_mode,
