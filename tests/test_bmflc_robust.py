@@ -430,3 +430,22 @@ def test_bmflc_mu_scales_the_bank_gain_and_is_recorded():
     M = np.diag([1.7, 1.5])
     a, b = (NormalisedBankGain(lambda: M, 26, mu, 0.004) for mu in (ROBUST_MU, 2 * ROBUST_MU))
     np.testing.assert_allclose(b(), 2 * a())
+
+
+def test_tawe_no_projection_ablation_is_robust_only_and_recorded():
+    from iorac_mj.studies import tawe as tawe_study
+
+    with pytest.raises(UserError, match="--adaptation robust"):
+        tawe_study.TaweConfig(projection=False)
+    ablation = tawe_study.TaweConfig(adaptation="robust", regressor="consistent", projection=False)
+    robust = replace(ablation, projection=True)
+    assert tawe_study.adaptation_record(ablation)["robust_adaptation"]["projection"] == {
+        "set": "none (--no-projection)"
+    }
+    assert "projection" not in tawe_study.log_options(robust)
+    assert tawe_study.log_options(ablation)["projection"] is False
+    from iorac_mj.robots import tawe
+
+    law = tawe_study.build_controller(ablation, tawe.load()).inner.adaptation
+    assert law.projection is None
+    assert tawe_study.build_controller(robust, tawe.load()).inner.adaptation.projection is not None

@@ -98,12 +98,15 @@ class TaweConfig:
     #: the plant's human–exoskeleton attachment (misalignment in m, rad)
     attachment: tawe.Attachment = field(default_factory=tawe.Attachment)
     adaptation: str = "study"  # or "robust" (docs/tawe.md T19)
+    projection: bool = True  # robust update only: project onto Θ (False: the ablation)
 
     def __post_init__(self) -> None:
         if self.adaptation not in ADAPTATIONS:
             raise ConfigError(
                 f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
             )
+        if not self.projection and self.adaptation != "robust":
+            raise ConfigError("--no-projection applies to the robust update only (--adaptation robust)")
         if self.adaptation == "robust" and self.regressor != "consistent":
             raise ConfigError(
                 "--adaptation robust needs the consistent regressor (--regressor consistent): with the "
@@ -211,7 +214,10 @@ def build_controller(config: TaweConfig, kin_model) -> TaweTorqueController:
     adaptation = None
     if config.adaptation == "robust":
         adaptation = RobustAdaptation(
-            gains.gamma_inv, gains.dt, ControlTermsIdentification(model), projection=robust_projection()
+            gains.gamma_inv,
+            gains.dt,
+            ControlTermsIdentification(model),
+            projection=robust_projection() if config.projection else None,
         )
     return TaweTorqueController(
         IORACController(model, gains, theta0=theta0, true_parameters=theta_true, adaptation=adaptation)
@@ -250,7 +256,10 @@ def adaptation_record(config: TaweConfig) -> dict[str, Any]:
     """What metrics.json's config says about the update law (new keys of issue 16)."""
     out: dict[str, Any] = {"adaptation": config.adaptation}
     if config.adaptation == "robust":
-        out["robust_adaptation"] = {**RobustAdaptationConfig().as_dict(), "projection": dict(ROBUST_BOUNDS)}
+        projection: dict[str, Any] = (
+            dict(ROBUST_BOUNDS) if config.projection else {"set": "none (--no-projection)"}
+        )
+        out["robust_adaptation"] = {**RobustAdaptationConfig().as_dict(), "projection": projection}
     return out
 
 
@@ -260,6 +269,8 @@ def log_options(config: TaweConfig) -> dict[str, Any]:
     d = recorded_fields(config)
     if config.adaptation == "study":
         d.pop("adaptation")
+    if config.projection:
+        d.pop("projection", None)
     return d
 
 
@@ -613,6 +624,12 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             "hand inertia about the wrist centre, docs/tawe.md T19)",
         )
         p.add_argument(
+            "--no-projection",
+            action="store_true",
+            help="with --adaptation robust: no projection onto a realisable hand (an ablation, "
+            "docs/tawe.md T19.4)",
+        )
+        p.add_argument(
             "--cad-meshes",
             type=Path,
             default=None,
@@ -630,6 +647,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             regressor=args.regressor or ("consistent" if args.adaptation == "robust" else "original"),
             theta0=args.theta0,
             adaptation=args.adaptation,
+            projection=not args.no_projection,
             # absolute: the model resolves a relative mesh path against its own mesh folder
             cad_meshes=None if args.cad_meshes is None else args.cad_meshes.expanduser().resolve(),
             attachment=attachment_from_args(args),
