@@ -905,7 +905,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             type=cli.positive_float,
             default=ROBUST_MU,
             help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}; the "
-            "simulated loop's limit is about 0.2, docs/tawe.md T20.3)",
+            "simulated loop diverged above 0.11 on fm tremor, seed 0, docs/tawe.md T20.3)",
         )
         p.add_argument(
             "--bmflc-frequencies",
