@@ -46,6 +46,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from iorac_mj.dynamics.consistent import point_inertia, tensor_from_vector, vector_from_tensor
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots.arm4d import params as P
 from iorac_mj.robots.arm4d.controller_model import CASES, parameter_names
@@ -95,28 +96,24 @@ def joint4_origin() -> np.ndarray:
     return np.array(_joint4_origin())
 
 
-def _S(p: np.ndarray) -> np.ndarray:
-    return (p @ p) * np.eye(3) - np.outer(p, p)
-
-
 def _D(p: np.ndarray) -> np.ndarray:
+    """dS(p + s x̂)/ds at s = 0, S the point inertia (the first moment moved along joint 4)."""
     x = JOINT4_AXIS
     return 2.0 * (p @ x) * np.eye(3) - np.outer(x, p) - np.outer(p, x)
 
 
-def _tensor_entries(T: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(T[r, c]) for r, c in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
+#: body 3's tensor entries (fullinertia order, as the consistent parameters)
+_I3_NAMES = P.consistent_parameter_names(3)[4:]
 
 
 def _consistent_null_directions() -> dict[str, dict[str, float]]:
     p = joint4_origin()
     x = JOINT4_AXIS
-    I_names = ("I3xx", "I3yy", "I3zz", "I3xy", "I3xz", "I3yz")
     mass = {"m4": 1.0, "m3": -1.0, "h3x": -p[0], "h3y": -p[1], "h3z": -p[2]}
-    mass.update({n: -v for n, v in zip(I_names, _tensor_entries(_S(p)), strict=True)})
+    mass.update({n: -v for n, v in zip(_I3_NAMES, vector_from_tensor(point_inertia(p)), strict=True)})
     moment = {"h4x": 1.0, "h3x": -1.0}
-    moment.update({n: -v for n, v in zip(I_names, _tensor_entries(_D(p)), strict=True)})
-    split = dict(zip(I_names, _tensor_entries(np.eye(3) - np.outer(x, x)), strict=True))
+    moment.update({n: -v for n, v in zip(_I3_NAMES, vector_from_tensor(_D(p)), strict=True)})
+    split = dict(zip(_I3_NAMES, vector_from_tensor(np.eye(3) - np.outer(x, x)), strict=True))
     split.update({"I4yy": -1.0, "I4zz": -1.0, "I4xx": 0.0})
     clean = lambda d: {k: v for k, v in d.items() if v != 0.0}  # noqa: E731
     return {"mass_at_joint4": clean(mass), "first_moment_x": clean(moment), "inertia_split": clean(split)}
@@ -185,21 +182,10 @@ def _consistent_quantities(theta: np.ndarray, case: str) -> dict[str, float]:
         return {"m4": v["m4"], "h4x": v["h4x"], **body4, "I4zz": v["I4zz"]}
     p, x = joint4_origin(), JOINT4_AXIS
     h = np.array([v["h3x"], v["h3y"], v["h3z"]]) + v["m4"] * p + v["h4x"] * x
-    I3 = np.array(
-        [
-            [v["I3xx"], v["I3xy"], v["I3xz"]],
-            [v["I3xy"], v["I3yy"], v["I3yz"]],
-            [v["I3xz"], v["I3yz"], v["I3zz"]],
-        ]
-    )
-    I = I3 + v["m4"] * _S(p) + v["h4x"] * _D(p) + v["I4zz"] * (np.eye(3) - np.outer(x, x))
+    I3 = tensor_from_vector([v[n] for n in _I3_NAMES])
+    I = I3 + v["m4"] * point_inertia(p) + v["h4x"] * _D(p) + v["I4zz"] * (np.eye(3) - np.outer(x, x))
     out = {"m3+m4": v["m3"] + v["m4"], "h3x_R": h[0], "h3y_R": h[1], "h3z_R": h[2]}
-    out.update(
-        {
-            f"{n}_R": e
-            for n, e in zip(("I3xx", "I3yy", "I3zz", "I3xy", "I3xz", "I3yz"), _tensor_entries(I), strict=True)
-        }
-    )
+    out.update({f"{n}_R": float(e) for n, e in zip(_I3_NAMES, vector_from_tensor(I), strict=True)})
     out.update(body4)
     return out
 

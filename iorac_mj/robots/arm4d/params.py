@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from iorac_mj.dynamics.consistent import STANDARD_PARAMETER_SUFFIXES, standard_parameters
 from iorac_mj.errors import ConfigError
 from iorac_mj.paths import MJCF_DIR
 from iorac_mj.robots.inertial import LinkInertial
@@ -229,31 +230,16 @@ THETA_STAR_14 = np.concatenate(
 # --- docs/arm4d.md A13: the consistent uncertain bodies (rigid plant) -------------------
 def consistent_parameter_names(link: int) -> tuple[str, ...]:
     """Names of the 10 standard parameters of the consistent body on ``link``: mass, first
-    moment h = m·c [kg·m] and inertia about the link-frame origin [kg·m²], link axes."""
-    k = link
-    return (
-        f"m{k}",
-        f"h{k}x",
-        f"h{k}y",
-        f"h{k}z",
-        f"I{k}xx",
-        f"I{k}yy",
-        f"I{k}zz",
-        f"I{k}xy",
-        f"I{k}xz",
-        f"I{k}yz",
-    )
+    moment h = m·c [kg·m] and inertia about the link-frame origin [kg·m²], link axes
+    (``m4``, ``h4x``, ..., ``I4yz``)."""
+    return tuple(f"{s[0]}{link}{s[1:]}" for s in STANDARD_PARAMETER_SUFFIXES)
 
 
-def standard_parameters(link: LinkInertial) -> np.ndarray:
-    """(m, m·c, I_O) of a link in the rigid convention (tensor about its COM), with I_O =
-    I_c + m(|c|²1 − c cᵀ) about the link-frame origin in (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)."""
-    c = np.asarray(link.com, float)
-    I_O = link.tensor() + link.mass * ((c @ c) * np.eye(3) - np.outer(c, c))
-    idx = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-    return np.concatenate([[link.mass], link.mass * c, [I_O[r, col] for r, col in idx]])
+def link_standard_parameters(link: LinkInertial) -> np.ndarray:
+    """(m, m·c, I_O) of a link in the rigid convention (tensor about its COM)."""
+    return standard_parameters(link.mass, link.com, link.tensor())
 
 
 #: θ* (10) of the consistent body on link 3 / link 4: true rigid link − estimated rigid link
-THETA_STAR_CONSISTENT_LINK3 = standard_parameters(_TRUE_LINK3) - standard_parameters(LINK3_ESTIMATE)
-THETA_STAR_CONSISTENT_LINK4 = standard_parameters(_TRUE_LINK4) - standard_parameters(LINK4_ESTIMATE)
+THETA_STAR_CONSISTENT_LINK3 = link_standard_parameters(_TRUE_LINK3) - link_standard_parameters(LINK3_ESTIMATE)
+THETA_STAR_CONSISTENT_LINK4 = link_standard_parameters(_TRUE_LINK4) - link_standard_parameters(LINK4_ESTIMATE)
