@@ -133,10 +133,6 @@ class ConsistentBodySpec:
     points: np.ndarray
     names: tuple[str, ...]
 
-    @property
-    def n_params(self) -> int:
-        return N_STANDARD
-
 
 class ConsistentChainModel(ChainModel):
     """Known chain terms + uncertain bodies in standard parameters (module docstring); an
@@ -167,43 +163,40 @@ class ConsistentChainModel(ChainModel):
     ):
         self.uncertain = list(uncertain)
         self.factorization = factorization
-        self.factorization_code = factorization_code(factorization)
-        terms = list(known_terms)
-        loads = list(known_loads)
-        self._point_terms: list[list[int]] = []
-        self._tensor_terms: list[int] = []
-        self._point_loads: list[list[int]] = []
+        factorization_code(factorization)  # an unknown name fails here
+        # per body: 4 point-mass terms then the tensor term, and 4 weights at the same points
+        n_terms, n_loads, n_bodies = len(known_terms), len(known_loads), len(self.uncertain)
+        terms, loads = list(known_terms), list(known_loads)
         for b, spec in enumerate(self.uncertain):
             pts = np.asarray(spec.points, float).reshape(4, 3)
-            self._point_terms.append(list(range(len(terms), len(terms) + 4)))
             for i, v in enumerate(pts):
                 terms.append(BodyTerm(spec.body_id, 0.0, np.zeros((3, 3)), v, name=f"uncertain{b}_p{i + 1}"))
-            self._tensor_terms.append(len(terms))
             terms.append(BodyTerm(spec.body_id, 0.0, np.zeros((3, 3)), np.zeros(3), name=f"uncertain{b}_I"))
-            self._point_loads.append(list(range(len(loads), len(loads) + 4)))
             for i, v in enumerate(pts):
                 loads.append(PointLoad(spec.body_id, v, 0.0, name=f"uncertain{b}_w{i + 1}"))
         self.chain = ChainDynamics(
             model, terms, loads, gravity=gravity, damping=damping, jdot=jdot, fd_step=fd_step
         )
         self.parameter_names = tuple(n for s in self.uncertain for n in s.names)
-        self.theta = np.zeros(N_STANDARD * len(self.uncertain))
-        #: per body: T (θ_rep = T θ_b)
-        self.representation = [representation_matrix(s.points) for s in self.uncertain]
-        a = self.chain.arrays
-        # rows of jac of every representation point and of each carrying origin
-        self._point_rows = np.array(
-            [[int(a.mass_point[self.chain.term_mass_point(t)]) for t in ts] for ts in self._point_terms],
-            dtype=np.int64,
-        ).reshape(-1, 4)
-        self._origin_rows = np.array(
-            [int(a.mass_point[self.chain.term_mass_point(t)]) for t in self._tensor_terms], dtype=np.int64
+        self.theta = np.zeros(N_STANDARD * n_bodies)
+        #: (B, 10, 10) per body T, with (p_1..p_4, ΔI) = T θ_b
+        self.representation = np.array([representation_matrix(s.points) for s in self.uncertain]).reshape(
+            -1, N_STANDARD, N_STANDARD
         )
-        self._rep = np.array(self.representation, dtype=float).reshape(-1, N_STANDARD, N_STANDARD)
+        first = n_terms + 5 * np.arange(n_bodies, dtype=np.int64)
+        self._point_term_index = first[:, None] + np.arange(4, dtype=np.int64)
+        self._tensor_term_index = first + 4
+        self._point_load_index = (n_loads + 4 * np.arange(n_bodies, dtype=np.int64))[:, None] + np.arange(
+            4, dtype=np.int64
+        )
+        # rows of jac of every representation point and of each carrying origin
+        rows = [
+            [self.chain.term_point(t) for t in (*points, tensor)]
+            for points, tensor in zip(self._point_term_index, self._tensor_term_index, strict=True)
+        ]
+        rows = np.array(rows, dtype=np.int64).reshape(-1, 5)
+        self._point_rows, self._origin_rows = rows[:, :4].copy(), rows[:, 4].copy()
         self._body_ids = np.array([s.body_id for s in self.uncertain], dtype=np.int64)
-        self._point_term_index = np.array(self._point_terms, dtype=np.int64).reshape(-1, 4)
-        self._tensor_term_index = np.array(self._tensor_terms, dtype=np.int64)
-        self._point_load_index = np.array(self._point_loads, dtype=np.int64).reshape(-1, 4)
         self.set_parameters(self.theta)
 
     # -------------------------------------------------------------------- parameters
@@ -214,7 +207,7 @@ class ConsistentChainModel(ChainModel):
         a = self.chain.arrays
         K.consistent_set_parameters(
             self.theta,
-            self._rep,
+            self.representation,
             self._point_term_index,
             self._tensor_term_index,
             self._point_load_index,
@@ -243,7 +236,7 @@ class ConsistentChainModel(ChainModel):
             self._point_rows,
             self._origin_rows,
             self._body_ids,
-            self._rep,
+            self.representation,
             ch.gravity,
             ch.qd,
             np.asarray(zeta, float),

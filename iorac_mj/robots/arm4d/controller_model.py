@@ -97,29 +97,15 @@ def check_uncertain_body(uncertain_body: str, plant: str) -> None:
         )
 
 
-def _consistent_model(
-    model: mujoco.MjModel, case: str, fidelity: str, timestep: float
-) -> ConsistentChainModel:
-    params = P.ESTIMATED_LINK34 if case == "link34" else P.ESTIMATED_LINK4
-    terms, loads = link_terms(model, params, "rigid")
+def consistent_specs(model: mujoco.MjModel, case: str) -> list[ConsistentBodySpec]:
+    """The consistent uncertain bodies of ``case`` on ``model``'s link bodies (docs/arm4d.md
+    A13.2). The tetrahedron vertices only carry the representation's point masses (any four
+    affinely independent points give the same model; these surround the estimated COM)."""
     ids = link_body_ids(model)
     bodies = {"link4": [P.UNCERTAIN_LINK4], "link34": [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4]}[case]
-    # the tetrahedron vertices only carry the representation's point masses (any four
-    # affinely independent points give the same model; these surround the estimated COM)
-    specs = [
+    return [
         ConsistentBodySpec(ids[b.link - 1], b.vertices, P.consistent_parameter_names(b.link)) for b in bodies
     ]
-    return ConsistentChainModel(
-        model,
-        terms,
-        loads,
-        specs,
-        gravity=params.gravity,
-        damping=np.full(4, params.damping),
-        jdot="forward" if fidelity == "original" else "exact",
-        fd_step=timestep,
-        factorization="original" if fidelity == "original" else "consistent",
-    )
 
 
 def build_controller_model(
@@ -148,29 +134,24 @@ def build_controller_model(
     if fidelity not in FIDELITIES:
         raise ConfigError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
     check_uncertain_body(uncertain_body, plant)
-    if uncertain_body == "consistent":
-        return _consistent_model(model, case, fidelity, timestep)
     params = P.ESTIMATED_LINK34 if case == "link34" else P.ESTIMATED_LINK4
     terms, loads = link_terms(model, params, plant)
-    specs = uncertain_specs(model, case)
-    if case == "link34":
-        # spec order: (m3, I3, m4, I4, p3, p4)
-        layout = [(0, j) for j in range(4)] + [(1, j) for j in range(4)]
-        layout += [(0, j) for j in range(4, 7)] + [(1, j) for j in range(4, 7)]
-    else:
-        layout = [(0, j) for j in range(7)]
-    return AdaptiveChainModel(
-        model,
-        terms,
-        loads,
-        specs,
-        layout=layout,
+    numerics = dict(
         gravity=params.gravity,
         damping=np.full(4, params.damping),
         jdot="forward" if fidelity == "original" else "exact",
         fd_step=timestep,
         factorization="original" if fidelity == "original" else "consistent",
     )
+    if uncertain_body == "consistent":
+        return ConsistentChainModel(model, terms, loads, consistent_specs(model, case), **numerics)
+    if case == "link34":
+        # spec order: (m3, I3, m4, I4, p3, p4)
+        layout = [(0, j) for j in range(4)] + [(1, j) for j in range(4)]
+        layout += [(0, j) for j in range(4, 7)] + [(1, j) for j in range(4, 7)]
+    else:
+        layout = [(0, j) for j in range(7)]
+    return AdaptiveChainModel(model, terms, loads, uncertain_specs(model, case), layout=layout, **numerics)
 
 
 def theta_star(case: str, uncertain_body: str = "study") -> np.ndarray:
