@@ -461,27 +461,7 @@ def _stride(n: int, target: int = 6000) -> int:
 
 
 def _com_history(p_hat: np.ndarray, case: str, uncertain_body: str = "study") -> dict[int, np.ndarray]:
-    bodies = [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4] if case == "link34" else [P.UNCERTAIN_LINK4]
-    out = {}
-    if uncertain_body == "consistent":
-        for b, body in enumerate(bodies):
-            m, h = p_hat[:, 10 * b], p_hat[:, 10 * b + 1 : 10 * b + 4]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                d = h / m[:, None]
-            d[np.abs(m) < 1e-6] = np.nan
-            out[body.link] = d
-        return out
-    for b, body in enumerate(bodies):
-        if case == "link34":
-            m, p3 = p_hat[:, 4 * b], p_hat[:, 8 + 3 * b : 11 + 3 * b]
-        else:
-            m, p3 = p_hat[:, 0], p_hat[:, 4:7]
-        p = np.column_stack([p3, m - p3.sum(axis=1)])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d = (p @ body.vertices) / m[:, None]
-        d[np.abs(m) < 1e-6] = np.nan
-        out[body.link] = d
-    return out
+    return T.estimated_com(p_hat, case, uncertain_body, min_mass=1e-6)
 
 
 def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputDir) -> list[Path]:

@@ -164,26 +164,28 @@ def theta_star(case: str, uncertain_body: str = "study") -> np.ndarray:
     return P.THETA_STAR_14.copy() if case == "link34" else P.THETA_STAR_14[P.LINK4_ONLY_INDEX].copy()
 
 
-def estimated_com(theta: np.ndarray, case: str, uncertain_body: str = "study") -> dict[int, np.ndarray]:
+def estimated_com(
+    theta: np.ndarray, case: str, uncertain_body: str = "study", *, min_mass: float = 1e-12
+) -> dict[int, np.ndarray]:
     """Estimated COM of each uncertain body (link frame) [m]: d̂ = Σ p_i v_i / m (study) or
-    h / m (consistent)."""
-    out = {}
+    h / m (consistent). ``theta`` is one estimate (n_θ,) or a history (..., n_θ); a body
+    with |m̂| < ``min_mass`` [kg] has no COM (NaN)."""
+    theta = np.asarray(theta, float)
     bodies = [P.UNCERTAIN_LINK3, P.UNCERTAIN_LINK4] if case == "link34" else [P.UNCERTAIN_LINK4]
-    if uncertain_body == "consistent":
-        theta = np.asarray(theta, float)
-        for b, body in enumerate(bodies):
-            m, h = theta[10 * b], theta[10 * b + 1 : 10 * b + 4]
-            out[body.link] = h / m if abs(m) > 1e-12 else np.full(3, np.nan)
-        return out
+    out = {}
     for b, body in enumerate(bodies):
-        if case == "link34":
-            m = theta[4 * b]
-            p3 = theta[8 + 3 * b : 11 + 3 * b]
+        if uncertain_body == "consistent":
+            m, first_moment = theta[..., 10 * b], theta[..., 10 * b + 1 : 10 * b + 4]
         else:
-            m = theta[0]
-            p3 = theta[4:7]
-        p = np.concatenate([p3, [m - p3.sum()]])
-        out[body.link] = (p @ body.vertices) / m if abs(m) > 1e-12 else np.full(3, np.nan)
+            if case == "link34":
+                m, p3 = theta[..., 4 * b], theta[..., 8 + 3 * b : 11 + 3 * b]
+            else:
+                m, p3 = theta[..., 0], theta[..., 4:7]
+            p = np.concatenate([p3, (m - p3.sum(axis=-1))[..., None]], axis=-1)
+            first_moment = p @ body.vertices
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = first_moment / np.asarray(m)[..., None]
+        out[body.link] = np.where((np.abs(m) < min_mass)[..., None], np.nan, d)
     return out
 
 
