@@ -38,6 +38,7 @@ from typing import Protocol
 
 import numpy as np
 
+from iorac_mj.dynamics.consistent import N_STANDARD, pseudo_inertia_basis
 from iorac_mj.errors import ConfigError
 
 __all__ = [
@@ -278,10 +279,8 @@ class PseudoInertiaProjection:
         tol: float = 1e-9,
         max_cuts: int = 30,
     ):
-        from iorac_mj.dynamics.consistent import pseudo_inertia_basis
-
         self.bodies = [np.asarray(ix, int) for ix in bodies]
-        if any(ix.size != 10 for ix in self.bodies):
+        if any(ix.size != N_STANDARD for ix in self.bodies):
             raise ConfigError("pseudo-inertia projection: each body needs 10 parameter positions")
         self._n = int(n)
         self.A = np.atleast_2d(np.asarray(A, float)).reshape(-1, self._n)
