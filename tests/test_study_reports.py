@@ -159,7 +159,15 @@ def test_wki_frozen_cases(wki_frozen_run):
     # its interaction statistics measure the blow-up: null, the strap's description kept
     assert bad["interaction"]["force_rms"] is None and bad["interaction"]["moment_axes_rms"] == [None] * 3
     assert bad["interaction"]["strap"] == "rigid"
-    assert np.isfinite(m["runs"]["tremor_active"]["interaction"]["force_rms"])
+    good = m["runs"]["tremor_active"]["interaction"]
+    assert np.isfinite(good["force_rms"])
+    # every measured entry (a number or a list of numbers in the stable case) is nulled
+    measured = [
+        k for k, v in good.items() if isinstance(v, float) or (isinstance(v, list) and k.endswith("_rms"))
+    ]
+    assert len(measured) >= 13 and all(
+        bad["interaction"][k] is None or bad["interaction"][k] == [None] * len(good[k]) for k in measured
+    )
     assert "runs.tremor_active_frozen.rms_error[0]" in m["undefined"]
     assert m["tremor_band_power_reduction_frozen"] == [None, None]
     assert len(m["tremor_band_power_reduction"]) == 2 and all(v > 0 for v in m["tremor_band_power_reduction"])
