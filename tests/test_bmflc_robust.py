@@ -427,9 +427,15 @@ def test_bmflc_mu_scales_the_bank_gain_and_is_recorded():
     assert "bmflc_mu" not in tawe_wki.log_options(base)
     assert tawe_wki.log_options(double)["bmflc_mu"] == 2 * ROBUST_MU
 
+    # the law the study builds for a (frozen-hand) bank case uses the configured μ
+    from types import SimpleNamespace
+
     M = np.diag([1.7, 1.5])
-    a, b = (NormalisedBankGain(lambda: M, 26, mu, 0.004) for mu in (ROBUST_MU, 2 * ROBUST_MU))
-    np.testing.assert_allclose(b(), 2 * a())
+    model = SimpleNamespace(bmflc=SimpleNamespace(n_freq=26), mass_matrix=lambda: M)
+    g = SimpleNamespace(gamma_inv=np.ones(4 * 26), dt=0.004)
+    gains = [tawe_wki.robust_law(c, model, g, frozen=True).rest_gain() for c in (base, double)]
+    np.testing.assert_allclose(gains[1], 2 * gains[0])
+    np.testing.assert_allclose(gains[0], NormalisedBankGain(lambda: M, 26, ROBUST_MU, 0.004)())
 
 
 def test_tawe_no_projection_ablation_is_robust_only_and_recorded():
