@@ -550,7 +550,7 @@ def _json_default(obj: Any) -> Any:
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
     """Strict JSON (RFC 8259: no NaN or Infinity; write undefined values as ``None``, e.g.
-    with :func:`iorac_mj.studies.metrics.strict_document`), written atomically.
+    with :func:`iorac_mj.scenarios.metrics.strict_document`), written atomically.
 
     Raises:
         ValueError: ``obj`` holds a NaN or an infinity.

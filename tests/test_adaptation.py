@@ -340,8 +340,8 @@ def smooth_reference(duration: float):
 
 def arm4d_run(config, recorders_for=lambda law: (), reference=None):
     from iorac_mj.robots import arm4d
+    from iorac_mj.scenarios import arm4d as S
     from iorac_mj.sim import ArrayRecorder, sample_count, simulate
-    from iorac_mj.studies import arm4d as S
 
     ref = reference or S.reference_for(config, sample_count(config.duration, arm4d.TIMESTEP))
     ctrl = S.build_controller(config, config.controllers[0], arm4d.load())
@@ -364,7 +364,7 @@ def test_arm4d_regression_at_theta_star_is_the_equation_residual():
     discretised equation's residual only and θ̂
     stays at θ* (a wrong force index or sign would pull it away at once)."""
     from iorac_mj.robots import arm4d
-    from iorac_mj.studies import arm4d as S
+    from iorac_mj.scenarios import arm4d as S
 
     config = S.Arm4DConfig(scenario="link34", duration=3.0, theta0="true", adaptation="robust")
     a, ctrl, (errors,) = arm4d_run(config, lambda law: [PredictionErrors(law)], smooth_reference(3.0))
@@ -377,7 +377,7 @@ def test_arm4d_regression_at_theta_star_is_the_equation_residual():
 
 
 def test_arm4d_robust_disturbance_run_is_feasible_at_every_tick_and_deterministic():
-    from iorac_mj.studies import arm4d as S
+    from iorac_mj.scenarios import arm4d as S
 
     config = S.Arm4DConfig(scenario="disturbance", duration=2.0, controllers=("iorac",), adaptation="robust")
     a, ctrl, _ = arm4d_run(config)
@@ -390,7 +390,7 @@ def test_arm4d_robust_disturbance_run_is_feasible_at_every_tick_and_deterministi
 
 
 def test_arm4d_adaptation_option_is_recorded_and_default_logs_are_unchanged():
-    from iorac_mj.studies import arm4d as S
+    from iorac_mj.scenarios import arm4d as S
 
     study = S.Arm4DConfig(scenario="link4")
     robust = S.Arm4DConfig(scenario="link4", adaptation="robust")
@@ -417,7 +417,7 @@ def test_arm4d_adaptation_option_is_recorded_and_default_logs_are_unchanged():
 
 def test_theta_star_and_theta0_are_inside_the_arm4d_sets():
     from iorac_mj.robots import arm4d
-    from iorac_mj.studies import arm4d as S
+    from iorac_mj.scenarios import arm4d as S
 
     for case in ("link4", "link34"):
         proj = S.robust_projection(case)

@@ -14,8 +14,8 @@ from iorac_mj.control.iorac import IORACController, IORACGains, SeparateTerms
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots import arm4d as T
 from iorac_mj.robots.arm4d import params as P
+from iorac_mj.scenarios import arm4d as S
 from iorac_mj.sim import ArrayRecorder, Reference, sample_count, simulate
-from iorac_mj.studies import arm4d as S
 from iorac_mj.trajectories import read_reference_csv, sample_times, write_reference_csv
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,9 +19,9 @@ from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.tasks import INTERACTION_METRICS, INTERACTION_SCORES, TASKS, run_job
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots import arm4d
+from iorac_mj.scenarios import wam as wam_study
+from iorac_mj.scenarios.arm4d import Arm4DConfig, reference_for
 from iorac_mj.sim import ArrayRecorder, sample_count, simulate
-from iorac_mj.studies import wam as wam_study
-from iorac_mj.studies.arm4d import Arm4DConfig, reference_for
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 SEEDS = 2

@@ -33,7 +33,7 @@ from iorac_mj import cli
 from iorac_mj.errors import Interrupted, UserError
 from iorac_mj.paths import STL_DIR
 from iorac_mj.robots.tawe.model import CAD_MESHES
-from iorac_mj.studies import metrics as M
+from iorac_mj.scenarios import metrics as M
 from iorac_mj.studies.arm4d import Arm4DStudy
 from iorac_mj.studies.base import CaseResult, Study, Summary, check_run_length, run_study, study_main
 from iorac_mj.trajectories import (

@@ -29,8 +29,8 @@ from iorac_mj.dynamics.consistent import (
 )
 from iorac_mj.robots import arm4d
 from iorac_mj.robots.arm4d import identifiable as arm4d_ident
+from iorac_mj.scenarios.arm4d import ROBUST_BOUNDS, Arm4DConfig, reference_for, robust_projection, run_one
 from iorac_mj.sim import sample_count
-from iorac_mj.studies.arm4d import ROBUST_BOUNDS, Arm4DConfig, reference_for, robust_projection, run_one
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("link4", "link34")
@@ -599,7 +599,7 @@ def test_predicted_null_offsets_solve_the_overlapping_directions_jointly():
     """The three consistent directions share entries: from any θ₀ whose Γ-weighted
     components along them equal those of θ* + Nα (θ₀ − θ* − Nα = Γ⁻¹v with Nᵀv = 0), the
     prediction is α itself (the study's disjoint directions give the one-by-one formula)."""
-    from iorac_mj.studies.arm4d import gamma_inv
+    from iorac_mj.scenarios.arm4d import gamma_inv
 
     directions = list(arm4d_ident.null_directions("link34", "consistent").values())
     N = np.column_stack(directions)

@@ -214,10 +214,10 @@ def test_tawe_tremor_band_error_is_observed_and_rewarded():
 def _study_run(robot: str, seed: int, n_samples: int, env):
     """The model-based controller's run through iorac_mj.sim.simulate, ticking at t = 0."""
     from iorac_mj.robots import arm4d, tawe, wam
+    from iorac_mj.scenarios import arm4d as arm4d_study
+    from iorac_mj.scenarios import wam as wam_study
     from iorac_mj.sim import ArrayRecorder, Reference, simulate
-    from iorac_mj.studies import arm4d as arm4d_study
     from iorac_mj.studies import tawe as tawe_study
-    from iorac_mj.studies import wam as wam_study
 
     observe = None
     if robot == "arm4d":
@@ -312,7 +312,7 @@ def test_actions_are_normalised_torques():
 # ----------------------------------------------------------------- episodes, seeds
 def test_episode_seed_is_the_study_seed():
     """Episode seed N draws the study's ``--seed N`` reference (and disturbance)."""
-    from iorac_mj.studies import arm4d as study
+    from iorac_mj.scenarios import arm4d as study
 
     env = make("iorac_mj/Arm4DTrack-v0", disturbance=True)
     _, info = env.reset(seed=9)
@@ -601,8 +601,8 @@ def test_arm4d_iorac_options_reach_the_residual_controller():
     one ConfigError at construction."""
     from iorac_mj.errors import ConfigError
     from iorac_mj.robots import arm4d
+    from iorac_mj.scenarios import arm4d as arm4d_study
     from iorac_mj.sim import ArrayRecorder, simulate
-    from iorac_mj.studies import arm4d as arm4d_study
 
     options = {"uncertain_body": "consistent", "adaptation": "robust"}
     env = make("iorac_mj/Arm4DTrack-v0", time_limit=0.04, residual=True, plant="rigid", iorac_options=options)

@@ -18,8 +18,8 @@ import pytest
 from iorac_mj.control.iorac import IORACController, IORACGains, SeparateTerms
 from iorac_mj.robots import arm4d as T
 from iorac_mj.robots.arm4d import params as P
+from iorac_mj.scenarios import arm4d as S
 from iorac_mj.sim import Measurement, ReferenceSample
-from iorac_mj.studies import arm4d as S
 
 REL = 1e-12
 N_STATES = 6

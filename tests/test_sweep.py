@@ -24,8 +24,8 @@ from iorac_mj import sweep
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import flatten_metrics, mean_ci
 from iorac_mj.robots import arm4d
+from iorac_mj.scenarios.arm4d import Arm4DConfig, reference_for
 from iorac_mj.sim import Reference, sample_count
-from iorac_mj.studies.arm4d import Arm4DConfig, reference_for
 from iorac_mj.trajectories import write_reference_csv
 
 REPO = Path(__file__).resolve().parents[1]

@@ -270,7 +270,7 @@ def test_cli_short_run_writes_the_cases(tmp_path, capsys):
 def test_ekf_measurement_covariance_default_matches_the_noise_and_study_option():
     from dataclasses import replace
 
-    from iorac_mj.studies.wam import WamConfig, make_controller, tune
+    from iorac_mj.scenarios.wam import WamConfig, make_controller, tune
 
     cfg = WamConfig()
     assert cfg.ekf_r == "matched"
@@ -335,7 +335,7 @@ def test_libbarrett_gains_equal_the_documented_numbers_and_reach_the_controllers
     import re
     from pathlib import Path
 
-    from iorac_mj.studies.wam import WamConfig, make_controller, tune
+    from iorac_mj.scenarios.wam import WamConfig, make_controller, tune
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "wam.md").read_text()
     documented = {}

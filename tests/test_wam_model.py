@@ -279,7 +279,7 @@ def test_home_keyframe_and_plant_reset(wam_model):
     """``home`` is q = 0 (tool at g_st(0)); the plant resets to it unless given q0 and
     builds its model from params or steps a given one; ``path_start`` is the study's path
     start pose."""
-    from iorac_mj.studies.wam import WamConfig
+    from iorac_mj.scenarios.wam import WamConfig
 
     home = wam_model.key(wam.HOME_KEY)
     np.testing.assert_array_equal(home.qpos, np.zeros(7))

@@ -47,14 +47,17 @@ import numpy as np
 
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.interfaces import Controller, Measurement, Plant, Recorder, Reference, Sample
-from iorac_mj.sim import ArrayRecorder, sample_count, simulate
+from iorac_mj.robots import arm4d
+from iorac_mj.scenarios import arm4d as arm4d_scenario
+from iorac_mj.scenarios.core import Scenario
+from iorac_mj.sim import sample_count
 
 __all__ = [
     "METRICS",
     "TASKS",
     "BuiltController",
     "Metric",
-    "Scenario",
+    "TaskScenario",
     "Task",
     "TaskInfo",
     "load_factory",
@@ -196,35 +199,19 @@ INTERACTION_METRICS = tuple(m for m in INTERACTION_SCORES if m in METRICS)
 
 
 @dataclass
-class Scenario:
-    """One seed of a task, built in the worker: the plant, the reference (with the
-    disturbance) and how the runner runs it.
+class TaskScenario(Scenario):
+    """One seed of a task, built in the worker: the scenario's run
+    (:class:`iorac_mj.scenarios.core.Scenario`: plant, reference with the disturbance,
+    timing, θ*, the scenario's own objects in ``context``) and what the controller
+    factory is given (``info``)."""
 
-    Attributes:
-        info: what the controller factory gets.
-        plant: the simulated plant.
-        reference: reference and disturbance.
-        first_tick: 0-based sample of the first control tick (``None``: the runner's
-            default, ``control_every − 1``).
-        extras: controller extras the arrays keep (estimates for the scores).
-        true_parameters: θ* written into the run's info (recorders).
-        context: the task's own objects (the study's config, signals).
-    """
+    info: TaskInfo | None = None
 
-    info: TaskInfo
-    plant: Plant
-    reference: Reference
-    first_tick: int | None = None
-    extras: tuple[str, ...] = ()
-    true_parameters: np.ndarray | None = None
-    context: Any = None
-
-    @property
-    def ticks(self) -> np.ndarray:
-        """Sample indices of the control ticks."""
-        every = self.info.control_every
-        first = every - 1 if self.first_tick is None else self.first_tick
-        return np.arange(first, self.reference.n_samples, every)
+    @classmethod
+    def of(cls, scenario: TaskScenario, info: TaskInfo) -> TaskScenario:
+        """``scenario`` with the task's ``info``."""
+        fields = {f.name: getattr(scenario, f.name) for f in dataclasses.fields(Scenario)}
+        return cls(**fields, info=info)
 
 
 @dataclass
@@ -303,40 +290,30 @@ class Task:
         (``takes_attachment`` False) refuse."""
         raise ConfigError(f"{self.name}: the task has no human–exoskeleton attachment (TAWE tasks only)")
 
-    def scenario(self, seed: int, quick: bool) -> Scenario:
+    def scenario(self, seed: int, quick: bool) -> TaskScenario:
         """The plant, reference and disturbance of ``seed``."""
         raise NotImplementedError
 
-    def baseline(self, name: str, scenario: Scenario) -> BuiltController:
+    def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         """The baseline controller ``name`` for ``scenario``."""
         raise NotImplementedError
 
-    def recorders(self, scenario: Scenario) -> list[Recorder]:
+    def recorders(self, scenario: TaskScenario) -> list[Recorder]:
         """Recorders besides the arrays (e.g. the plant's true state)."""
         return [HumanInputGuard(scenario.info)]
 
-    def run(self, scenario: Scenario, built: BuiltController, label: str) -> dict[str, np.ndarray]:
+    def run(self, scenario: TaskScenario, built: BuiltController, label: str) -> dict[str, np.ndarray]:
         """Simulate ``built`` on the scenario; the runner's arrays."""
-        arrays = ArrayRecorder(extras=scenario.extras)
         others = self.recorders(scenario)
-        simulate(
-            scenario.plant,
-            built.controller,
-            scenario.reference,
-            control_every=scenario.info.control_every,
-            first_tick=scenario.first_tick,
-            recorders=[arrays, *others],
-            name=f"{self.name} {label}",
-            true_parameters=scenario.true_parameters,
-            progress=False,
-            observe=built.observe,
+        arrays = scenario.run(
+            built.controller, recorders=others, observe=built.observe, name=f"{self.name} {label}"
         )
-        return self.arrays(arrays.result(), others)
+        return self.arrays(arrays, others)
 
     def arrays(self, arrays: dict[str, np.ndarray], recorders: Sequence[Recorder]) -> dict[str, np.ndarray]:
         return arrays
 
-    def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
+    def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
         """The scores of one run (the common ones; tasks add theirs)."""
         info = scenario.info
         t = arrays["t"]
@@ -392,12 +369,10 @@ class Arm4DTask(Task):
         self.baselines = tuple(self.specs)
         self.metrics = ("tracking_rms", "tracking_rms_last10", "effort_rms", "param_error", "com_error")
 
-    def scenario(self, seed: int, quick: bool) -> Scenario:
-        from iorac_mj.robots import arm4d
-        from iorac_mj.studies import arm4d as study
-
-        config = study.Arm4DConfig(scenario=self.scenario_name, duration=self.run_duration(quick), seed=seed)
-        reference = study.reference_for(config, sample_count(config.duration, arm4d.TIMESTEP))
+    def scenario(self, seed: int, quick: bool) -> TaskScenario:
+        config = arm4d_scenario.Arm4DConfig(
+            scenario=self.scenario_name, duration=self.run_duration(quick), seed=seed
+        )
         info = TaskInfo(
             name=self.name,
             robot=self.robot,
@@ -412,33 +387,19 @@ class Arm4DTask(Task):
             reference_dim=4,
             actuated=(0, 1, 2, 3),
         )
-        # as study.run_one: the scene plant (no contacts: same dynamics), first tick by fidelity
-        return Scenario(
-            info,
-            arm4d.Arm4DPlant(plant=config.plant, scene=True),
-            reference,
-            first_tick=1 if config.fidelity == "original" else 0,
-            extras=("lyapunov",),
-            true_parameters=arm4d.theta_star(config.case),
-            context=config,
-        )
+        return TaskScenario.of(arm4d_scenario.make_scenario(config), info)
 
-    def baseline(self, name: str, scenario: Scenario) -> BuiltController:
-        from iorac_mj.studies import arm4d as study
-
+    def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         feedback, fields = self.specs[name]
         config = dataclasses.replace(scenario.context, **fields)
-        return BuiltController(study.build_controller(config, feedback, scenario.info.model))
+        return BuiltController(arm4d_scenario.build_controller(config, feedback, scenario.info.model))
 
-    def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-        from iorac_mj.robots import arm4d
-        from iorac_mj.studies import arm4d as study
-
+    def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
         out = super().evaluate(scenario, arrays)
         config = scenario.context
         names = arm4d.build_controller_model(arm4d.load(plant="original"), config.case).parameter_names
         if list(arrays["p_names"]) == list(names):  # an adaptive controller with the study's θ
-            doc = study.run_metrics(config, dict(arrays))
+            doc = arm4d_scenario.run_metrics(config, dict(arrays))
             errors = doc["identifiable_combinations"] if config.case == "link34" else doc["parameters"]
             out["param_error"] = float(np.linalg.norm([v["error"] for v in errors.values()]))
             out["com_error"] = max(v["error_norm"] for v in doc["unknown_body_com"].values())
@@ -480,7 +441,7 @@ class TaweTask(Task):
         att = self.plant_attachment()
         return tawe.TawePlant(model=tawe.load(scene=True, attachment=att), attachment=att)
 
-    def recorders(self, scenario: Scenario) -> list[Recorder]:
+    def recorders(self, scenario: TaskScenario) -> list[Recorder]:
         from iorac_mj.studies import tawe as study
 
         return [*super().recorders(scenario), study.InteractionRecorder()]
@@ -494,7 +455,7 @@ class TaweTask(Task):
         arrays["interaction_power"] = rec.power
         return arrays
 
-    def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
+    def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
         from iorac_mj.studies import tawe as study
 
         out = super().evaluate(scenario, arrays)
@@ -525,7 +486,7 @@ class TaweTask(Task):
             actuated=(2, 3),
         )
 
-    def scenario(self, seed: int, quick: bool) -> Scenario:
+    def scenario(self, seed: int, quick: bool) -> TaskScenario:
         from iorac_mj.robots import tawe
         from iorac_mj.studies import tawe as study
 
@@ -534,16 +495,19 @@ class TaweTask(Task):
         )
         reference = study.reference_for(config, sample_count(config.duration, tawe.TIMESTEP))
         plant = self.plant()  # as study.run_one
-        return Scenario(
-            self._info(seed, config.duration),
-            plant,
-            reference,
+        info = self._info(seed, config.duration)
+        return TaskScenario(
+            name=self.name,
+            plant=plant,
+            reference=reference,
+            control_every=info.control_every,
             extras=("lyapunov",),
             true_parameters=study.true_parameters(),
             context=config,
+            info=info,
         )
 
-    def baseline(self, name: str, scenario: Scenario) -> BuiltController:
+    def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         from iorac_mj.studies import tawe as study
 
         return BuiltController(study.build_controller(scenario.context, scenario.info.model))
@@ -580,7 +544,7 @@ class TremorTask(TaweTask):
         *INTERACTION_METRICS,
     )
 
-    def scenario(self, seed: int, quick: bool) -> Scenario:
+    def scenario(self, seed: int, quick: bool) -> TaskScenario:
         from iorac_mj.studies import tawe_wki as study
 
         duration = self.run_duration(quick)
@@ -599,15 +563,18 @@ class TremorTask(TaweTask):
         disturbance[:, 2:] = signals.disturbance.evaluate(base.t)
         disturbance[:, :2] = signals.tremor.evaluate(base.t)
         reference = Reference(base.t, base.r, base.rd, base.rdd, disturbance)
-        return Scenario(
-            self._info(seed, duration),
-            self.plant(),
-            reference,
+        info = self._info(seed, duration)
+        return TaskScenario(
+            name=self.name,
+            plant=self.plant(),
+            reference=reference,
+            control_every=info.control_every,
             extras=(*study.WKI_EXTRAS, "xi", "lyapunov"),
             context=TremorContext(config, signals),
+            info=info,
         )
 
-    def baseline(self, name: str, scenario: Scenario) -> BuiltController:
+    def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         from iorac_mj.control.bmflc import BmflcRegressor
         from iorac_mj.control.iorac import IORACController
         from iorac_mj.studies import tawe_wki as study
@@ -627,7 +594,7 @@ class TremorTask(TaweTask):
         gains = study.gains(config, 0 if bmflc is None else bmflc.n_parameters)
         return BuiltController(study.TaweInputs(IORACController(model, gains), observer))
 
-    def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
+    def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
         from iorac_mj.studies import tawe_wki as study
 
         out = super().evaluate(scenario, arrays)
@@ -659,7 +626,7 @@ class TremorTask(TaweTask):
 def _wam_shared(duration: float):
     """The study's joint reference (IK of the path) and gains (nominal model) for a lap
     of ``duration``: the same for every seed, so computed once per worker."""
-    from iorac_mj.studies import wam as study
+    from iorac_mj.scenarios import wam as study
 
     config = study.WamConfig(duration=duration)
     return study.build_reference(config), study.tune(config)
@@ -685,9 +652,9 @@ class WamTask(Task):
         metrics = ("tracking_rms", "tracking_rms_last10", "tae", "effort_rms", "saturation")
         self.metrics = (*metrics, "estimator_rms") if setting == "noisy" else metrics
 
-    def scenario(self, seed: int, quick: bool) -> Scenario:
+    def scenario(self, seed: int, quick: bool) -> TaskScenario:
         from iorac_mj.robots import wam
-        from iorac_mj.studies import wam as study
+        from iorac_mj.scenarios import wam as study
 
         duration = self.run_duration(quick)
         config = study.WamConfig(duration=duration, seed=seed, test_seed=wam.TEST_SEED + seed)
@@ -717,19 +684,27 @@ class WamTask(Task):
             actuated=tuple(range(wam.N_JOINTS)),
             torque_limits=np.array(wam.TORQUE_LIMITS, float),
         )
-        return Scenario(info, plant, reference.reference, extras=("ekf_angle",), context=(config, tuning))
+        return TaskScenario(
+            name=self.name,
+            plant=plant,
+            reference=reference.reference,
+            control_every=info.control_every,
+            extras=("ekf_angle",),
+            context=(config, tuning),
+            info=info,
+        )
 
-    def baseline(self, name: str, scenario: Scenario) -> BuiltController:
+    def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         from iorac_mj.estimation.joint_ekf import JointEKFController
-        from iorac_mj.studies import wam as study
+        from iorac_mj.scenarios import wam as study
 
         config, tuning = scenario.context
         controller = study.make_controller(name, config, tuning)
         observe = controller.observe if isinstance(controller, JointEKFController) else None
         return BuiltController(controller, observe)
 
-    def recorders(self, scenario: Scenario) -> list[Recorder]:
-        from iorac_mj.studies import wam as study
+    def recorders(self, scenario: TaskScenario) -> list[Recorder]:
+        from iorac_mj.scenarios import wam as study
 
         return [study.TrueStateRecorder()]
 
@@ -738,8 +713,8 @@ class WamTask(Task):
         arrays["q_measured"], arrays["q"] = arrays["q"], truth.q  # scored on the true angles
         return arrays
 
-    def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-        from iorac_mj.studies import wam as study
+    def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
+        from iorac_mj.scenarios import wam as study
 
         out = super().evaluate(scenario, arrays)
         out["tae"] = float(study.joint_absolute_errors(arrays["ref"], arrays["q"]).sum())

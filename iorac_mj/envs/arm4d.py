@@ -5,7 +5,7 @@ camera), controlled every 4 ms (250 Hz, the study's controller period).
 Tasks:
 
 * ``track``: follow the study's random harmonic joint reference (docs/arm4d.md A7,
-  :func:`iorac_mj.studies.arm4d.reference_for` of the episode seed: A = 0.4,
+  :func:`iorac_mj.scenarios.arm4d.reference_for` of the episode seed: A = 0.4,
   0.2–0.4 Hz, joint 3 × 0.5, about q0 = the ``home`` keyframe); ``disturbance=True``:
   the study's disturbance scenario (reference band 0.2–0.3 Hz, the joint disturbance
   0.2–0.4·√5 Hz × diag(3, 1, 3, 1) added to the torques at every plant step).
@@ -17,7 +17,7 @@ study's runs: 122, 48, 13, 37 N m). Observations (16): ``joint_angles`` q (4) [r
 ``joint_velocities`` q̇ (4) [rad/s], ``reference_angles`` r (4) [rad],
 ``reference_velocities`` ṙ (4) [rad/s]. Divergence: a joint more than π from q0 or a rate
 above 100 rad/s. Residual controller: the study's IO-RAC (14 parameters, links 3 and 4
-unknown, :func:`iorac_mj.studies.arm4d.build_controller`), ticking at t = 0, 4 ms, …
+unknown, :func:`iorac_mj.scenarios.arm4d.build_controller`), ticking at t = 0, 4 ms, …
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from iorac_mj.errors import ConfigError
 from iorac_mj.interfaces import Controller, Plant, Reference
 from iorac_mj.robots import arm4d as robot
 from iorac_mj.robots.inertial import LinkInertial
+from iorac_mj.scenarios import arm4d as arm4d_scenario
 
 SUITE = containers.TaggedTasks()
 #: torque bound of each motor [N m] (j1..j4)
@@ -71,7 +72,7 @@ class Arm4DTask(TrackingTask):
             inertias, COMs, the joint damping; the disturbance amplitude).
         plant: ``"original"`` (the study's plant) or ``"rigid"``.
         disturbance: the study's joint disturbance (``track`` only).
-        iorac_options: fields of :class:`~iorac_mj.studies.arm4d.Arm4DConfig` for the
+        iorac_options: fields of :class:`~iorac_mj.scenarios.arm4d.Arm4DConfig` for the
             model-based IO-RAC controller (``residual=True``), among :data:`IORAC_OPTIONS`,
             e.g. ``{"uncertain_body": "consistent", "adaptation": "robust"}`` with the rigid
             plant (docs/arm4d.md A12, A13); default the study's.
@@ -105,10 +106,10 @@ class Arm4DTask(TrackingTask):
 
     def study_config(self, seed: int = 0):
         """The study's configuration of this task (reference recipe, controller gains)."""
-        from iorac_mj.studies import arm4d as study
-
-        scenario = "disturbance" if self.disturbance else "link34"
-        return study.Arm4DConfig(scenario=scenario, seed=seed, plant=self.plant_kind, **self.iorac_options)
+        name = "disturbance" if self.disturbance else "link34"
+        return arm4d_scenario.Arm4DConfig(
+            scenario=name, seed=seed, plant=self.plant_kind, **self.iorac_options
+        )
 
     def nominal_parameters(self) -> robot.Arm4DParameters:
         return robot.DEFAULT_PARAMETERS
@@ -145,10 +146,8 @@ class Arm4DTask(TrackingTask):
         ), drawn
 
     def make_controller(self) -> Controller:
-        from iorac_mj.studies import arm4d as study
-
         # as the study's run_one: the controller's kinematic model is the original plant's
-        return study.build_controller(self.study_config(), "iorac", robot.load(plant="original"))
+        return arm4d_scenario.build_controller(self.study_config(), "iorac", robot.load(plant="original"))
 
 
 class Arm4DTrack(Arm4DTask):
@@ -160,9 +159,7 @@ class Arm4DTrack(Arm4DTask):
     def draw_signals(
         self, seed: int, ranges: Randomization | None, rng: np.random.Generator
     ) -> tuple[Reference, dict[str, Any]]:
-        from iorac_mj.studies import arm4d as study
-
-        ref = study.reference_for(self.study_config(seed), self.n_samples)
+        ref = arm4d_scenario.reference_for(self.study_config(seed), self.n_samples)
         drawn: dict[str, Any] = {}
         if ref.disturbance is not None and ranges is not None:
             drawn["disturbance_amplitude"] = ranges.draw(rng, "disturbance_amplitude")

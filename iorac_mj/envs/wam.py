@@ -177,7 +177,7 @@ class WamTrack(TrackingTask):
         return plant.true_state()
 
     def make_controller(self) -> Controller:
-        from iorac_mj.studies import wam as study
+        from iorac_mj.scenarios import wam as study
 
         config, tuning = _study_tuning(self.timestep, self.control_every)
         return study.make_controller("computed_torque", config, tuning)
@@ -187,7 +187,7 @@ class WamTrack(TrackingTask):
 def _study_tuning(timestep: float, control_every: int):
     """The WAM study's configuration and gains for this plant step and controller period
     (tuned once per process: the study's ``tune`` linearises the nominal model)."""
-    from iorac_mj.studies import wam as study
+    from iorac_mj.scenarios import wam as study
 
     config = study.WamConfig(timestep=timestep, control_every=control_every)
     return config, study.tune(config)

@@ -47,11 +47,10 @@ An experiment script is then a few lines::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
@@ -60,7 +59,8 @@ import numpy as np
 from iorac_mj import cli
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.interfaces import FileRecorder, Recorder
-from iorac_mj.studies.metrics import strict_document
+from iorac_mj.scenarios.core import NOT_RECORDED, CaseResult, recorded_fields
+from iorac_mj.scenarios.metrics import strict_document
 
 __all__ = [
     "NOT_RECORDED",
@@ -88,36 +88,10 @@ ConfigT = TypeVar("ConfigT")
 M = TypeVar("M")
 PreparedT = TypeVar("PreparedT")
 
-#: ``dataclasses.field(metadata=NOT_RECORDED)`` marks a config field that changes no number
-#: (e.g. a folder of display meshes): :func:`recorded_fields` leaves it out of metrics.json
-#: and the run logs.
-NOT_RECORDED: Mapping[str, Any] = {"recorded": False}
-
 
 # ---------------------------------------------------------------------------------------
 # Records passed between a study and the pipeline
 # ---------------------------------------------------------------------------------------
-@dataclass
-class CaseResult:
-    """The result of one case; the same record for every study.
-
-    Attributes:
-        name: the case's name (a controller, ``controller/setting``, ``identification``).
-        arrays: the case's arrays; the pipeline writes them, in this order, to
-            ``<case>.npz`` (keys are the npz keys).
-        metrics: the case's entry in metrics.json.
-        wall_time: wall-clock time of the case's simulation [s].
-        info: anything else the study's metrics, figures or summary use (e.g. TAWE's
-            loop-closure errors).
-    """
-
-    name: str
-    arrays: dict[str, np.ndarray]
-    metrics: dict[str, Any] = field(default_factory=dict)
-    wall_time: float = 0.0
-    info: dict[str, Any] = field(default_factory=dict)
-
-
 @dataclass
 class LogSetup:
     """How the pipeline sets up a case's MCAP log and video.
@@ -225,13 +199,6 @@ class Study(Protocol[ConfigT, PreparedT]):
 # ---------------------------------------------------------------------------------------
 # Helpers for study modules
 # ---------------------------------------------------------------------------------------
-def recorded_fields(config: Any) -> dict[str, Any]:
-    """``dataclasses.asdict(config)`` without the fields marked :data:`NOT_RECORDED`: the
-    config as written into metrics.json and the run logs."""
-    skip = {f.name for f in dataclasses.fields(config) if not f.metadata.get("recorded", True)}
-    return {k: v for k, v in dataclasses.asdict(config).items() if k not in skip}
-
-
 def case_file_stem(case: str) -> str:
     """The file name (without suffix) of a case's outputs: ``/`` becomes ``_``."""
     return case.replace("/", "_")
@@ -443,7 +410,7 @@ def run_study(study: Study[Any, Any], argv: Sequence[str] | None = None) -> int:
 
     MuJoCo's log goes to ``<out>/MUJOCO_LOG.TXT`` (listed with the outputs when MuJoCo
     wrote one), never into the current folder; ``metrics.json`` is strict JSON
-    (:func:`iorac_mj.studies.metrics.strict_document`).
+    (:func:`iorac_mj.scenarios.metrics.strict_document`).
     """
     parser = study_parser(study)
     args = parser.parse_args(argv)

@@ -40,6 +40,8 @@ from iorac_mj.errors import ConfigError
 from iorac_mj.interfaces import share_arrays
 from iorac_mj.paths import CAD_MESHES_ENV, MJCF_DIR
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios.identifiability import tawe_report
+from iorac_mj.scenarios.metrics import window_stats
 from iorac_mj.sim import (
     ArrayRecorder,
     ControlOutput,
@@ -63,8 +65,6 @@ from iorac_mj.studies.base import (
     recorded_fields,
     runner_bytes_per_sample,
 )
-from iorac_mj.studies.identifiability import tawe_report
-from iorac_mj.studies.metrics import window_stats
 from iorac_mj.trajectories import harmonic_reference, random_harmonic, read_reference_csv, sample_times
 
 DEFAULT_DURATION = 60.0

@@ -75,6 +75,7 @@ from iorac_mj.estimation.wki import WkiObserver, WkiSnapshot
 from iorac_mj.interfaces import share_arrays
 from iorac_mj.paths import CAD_MESHES_ENV, MJCF_DIR
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios.metrics import Undefined
 from iorac_mj.sim import (
     ArrayRecorder,
     ControlOutput,
@@ -96,7 +97,6 @@ from iorac_mj.studies.base import (
     legend_outside,
     runner_bytes_per_sample,
 )
-from iorac_mj.studies.metrics import Undefined
 from iorac_mj.studies.tawe import (
     INTERACTION_STATISTICS,
     ROBUST_BOUNDS,

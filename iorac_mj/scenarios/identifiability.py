@@ -22,7 +22,7 @@ from iorac_mj.interfaces import Measurement
 from iorac_mj.robots import arm4d, tawe
 from iorac_mj.robots.arm4d import identifiable as arm4d_ident
 from iorac_mj.robots.tawe import identifiable as tawe_ident
-from iorac_mj.studies.metrics import Undefined
+from iorac_mj.scenarios.metrics import Undefined
 
 #: fractions of the run at which the identifiable errors are reported
 HISTORY_FRACTIONS = (0.1, 0.25, 0.5, 0.75, 1.0)
