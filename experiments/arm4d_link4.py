@@ -2,10 +2,10 @@
 
 import sys
 
-from iorac_mj.studies.arm4d import Arm4DStudy
+from iorac_mj.scenarios.registry import study_for
 from iorac_mj.studies.base import study_main
 
-main = study_main(Arm4DStudy("link4"))
+main = study_main(study_for("arm4d_link4"))
 
 if __name__ == "__main__":
     sys.exit(main())

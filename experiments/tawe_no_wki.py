@@ -3,10 +3,10 @@ Run: python -m experiments.tawe_no_wki --help"""
 
 import sys
 
+from iorac_mj.scenarios.registry import study_for
 from iorac_mj.studies.base import study_main
-from iorac_mj.studies.tawe import TaweStudy
 
-main = study_main(TaweStudy())
+main = study_main(study_for("tawe_no_wki"))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -3,10 +3,10 @@ cases of Fig. 6 (see iorac_mj.studies.tawe_wki). Run: python -m experiments.tawe
 
 import sys
 
+from iorac_mj.scenarios.registry import study_for
 from iorac_mj.studies.base import study_main
-from iorac_mj.studies.tawe_wki import TaweWkiStudy
 
-main = study_main(TaweWkiStudy())
+main = study_main(study_for("tawe_wki"))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -3,10 +3,10 @@ Run: python -m experiments.wam_joint_control --help"""
 
 import sys
 
+from iorac_mj.scenarios.registry import study_for
 from iorac_mj.studies.base import study_main
-from iorac_mj.studies.wam import WamStudy
 
-main = study_main(WamStudy())
+main = study_main(study_for("wam_joint_control"))
 
 if __name__ == "__main__":
     sys.exit(main())

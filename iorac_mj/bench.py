@@ -48,7 +48,7 @@ from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import format_estimate, json_safe, markdown_table, mean_ci
 from iorac_mj.benchsuite.tasks import METRICS, TASKS, load_factory, run_job
 from iorac_mj.errors import UserError
-from iorac_mj.studies.tawe import add_attachment_options, attachment_from_args
+from iorac_mj.scenarios.tawe import add_attachment_options, attachment_from_args
 from iorac_mj.sweep import add_cluster_options, interrupted_exit
 
 PROG = "bench"

@@ -42,8 +42,9 @@ the samples not yet checked, so the earliest problem is the one reported.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import mujoco
@@ -71,6 +72,7 @@ __all__ = [
     "Recorder",
     "Reference",
     "ReferenceSample",
+    "Run",
     "RunInfo",
     "Sample",
     "check_finite_state",
@@ -359,6 +361,280 @@ def _check_rows(
 # ---------------------------------------------------------------------------------------
 # The runner
 # ---------------------------------------------------------------------------------------
+class Run:
+    """One run of the runner, stepped from outside (the environments: :meth:`advance`) or
+    to its end (:func:`simulate`: :meth:`run_to_end`).
+
+    The run is always at a *current sample* ``k``: the plant measured at t = k h
+    (:attr:`measurement`, given to ``observe``), not yet processed. The first sample is
+    measured twice, as the study's runs always were (once for the controller's ``reset``,
+    once as the loop's first sample; a plant with measurement noise draws twice), unless
+    ``measure_first_again`` is off (the environments: an episode starts with one
+    measurement). :meth:`advance`
+    processes the current sample — on a control tick the controller's new input, then
+    the recorders — applies the held input plus the disturbance of that sample over one
+    plant step, checks the step (MuJoCo's warnings, the measured state in blocks) and
+    measures the next sample. The arguments are :func:`simulate`'s.
+
+    Recorders are finished exactly once: by :meth:`run_to_end` (``ok``), by the first
+    error (with its reason) or by :meth:`close` (``interrupted``, a run stopped early).
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: Controller,
+        reference: Reference,
+        *,
+        control_every: int = 2,
+        first_tick: int | None = None,
+        recorders: Sequence[Recorder] = (),
+        name: str = "run",
+        true_parameters: np.ndarray | None = None,
+        options: dict[str, Any] | None = None,
+        progress: bool = True,
+        max_speed: float = 1e3,
+        check_every: int = 100,
+        observe: Callable[[Measurement], None] | None = None,
+        reset: bool = True,
+        measure_first_again: bool = True,
+    ):
+        n = reference.n_samples
+        h = float(plant.model.opt.timestep)
+        if n > 1 and abs((reference.t[1] - reference.t[0]) - h) > 1e-9 * max(1.0, h):
+            raise UserError(
+                f"reference time step {reference.t[1] - reference.t[0]:g} s differs from the plant step {h:g} s"
+            )
+        if first_tick is None:
+            first_tick = control_every - 1
+        self.plant, self.controller, self.reference = plant, controller, reference
+        self.n, self.h = n, h
+        self.control_every = control_every
+        self.max_speed, self.check_every = max_speed, check_every
+        self.observe = observe
+        if reset:
+            plant.reset()
+        meas = plant.measure(0.0)
+        if reset:
+            controller.reset(meas)
+        n_u = plant.n_inputs
+        self._zero_u = np.zeros(n_u)
+        self.u = self._zero_u.copy()
+        self.u_fb = self._zero_u.copy()
+        self.extras: dict[str, Any] = {}
+        info = RunInfo(
+            name=name,
+            n_samples=n,
+            timestep=h,
+            control_every=control_every,
+            coordinate_names=list(plant.coordinate_names),
+            parameter_names=list(controller.parameter_names),
+            true_parameters=None if true_parameters is None else np.asarray(true_parameters, float),
+            options=dict(options or {}),
+            plant=plant,
+        )
+        arrays = [rec for rec in recorders if isinstance(rec, ArrayRecorder)]
+        self._others = [rec for rec in recorders if not isinstance(rec, ArrayRecorder)]
+        self._names = list(plant.coordinate_names)
+        self._p_now = controller.parameters
+        self._started: list[Recorder] = []
+        self._bar = _progress_bar(n, progress, name)
+        self._finished = False
+        #: current sample, its time [s] and measurement
+        self.k = 0
+        self.t = 0.0
+        self.measurement = meas
+        self._warnings = plant.data.warning.number  # a live view of MuJoCo's counters
+        self._warnings_seen = self._warnings.copy()
+        self._warnings_bytes = self._warnings.tobytes()
+        self._checked = 0  # samples 0 … checked − 1 passed the measured-state check
+        self._next_tick = first_tick
+        self._p_before = self._p_now
+        self._ref: ReferenceSample | None = None
+        with self._finishing_on_error():
+            for rec in arrays:
+                rec.start(info)
+                self._started.append(rec)
+            self._log = _RunLog(n, h, meas, n_u, len(self._p_now), reference, arrays)
+            for rec in arrays:
+                rec.bind(self._log)
+            for rec in self._others:
+                rec.start(info)
+                self._started.append(rec)
+            if self._log.full:  # the estimates up to the first tick (which uses them)
+                self._log.p_hat[: min(first_tick + 1, n)] = self._p_now
+            if measure_first_again:
+                self._measure(0)
+            else:
+                self._log.q[0], self._log.qd[0] = meas.q, meas.qd
+                if observe is not None:
+                    observe(meas)
+
+    # --------------------------------------------------------------------- stepping
+    def advance(self, count: int) -> None:
+        """Process ``count`` samples (the current one and the ``count − 1`` after it), a
+        plant step past each; the sample after them becomes current.
+
+        Raises:
+            SimulationError: the run diverged or the controller failed (recorders
+                finished with the reason).
+            RuntimeError: the run has not that many samples left, or has finished.
+        """
+        if self._finished:
+            raise RuntimeError("the run has finished")
+        if self.k + count > self.n - 1:
+            raise RuntimeError(f"the run has {self.n} samples: sample {self.k} + {count} is past its last")
+        with self._finishing_on_error():
+            self._samples(count, last=False)
+
+    def run_to_end(self) -> None:
+        """Process every remaining sample (the last one is recorded, not stepped past),
+        check the final state and finish the recorders (``ok``)."""
+        if self._finished:
+            raise RuntimeError("the run has finished")
+        with self._finishing_on_error():
+            self._samples(self.n - self.k, last=True)
+            _check_rows(self._log, self._checked, self._log.count, self.h, self._names, self.max_speed)
+            check_finite_state(self.plant, self.t, self.max_speed)
+            self._finish(True, None)
+
+    def close(self) -> None:
+        """Finish the recorders of a run stopped before its end (``interrupted``); a
+        finished run is left as it is."""
+        if not self._finished:
+            self._finish(False, f"stopped at t = {self.t:.3f} s")
+
+    # --------------------------------------------------------------------- internals
+    def _measure(self, k: int) -> None:
+        meas = self.plant.measure(k * self.h)
+        self.measurement = meas
+        self._log.q[k] = meas.q
+        self._log.qd[k] = meas.qd
+        if self.observe is not None:
+            self.observe(meas)
+
+    def _samples(self, count: int, last: bool) -> None:
+        """The loop: samples k … k + count − 1; ``last``: the final one is not stepped past."""
+        plant, controller, log, h, n = self.plant, self.controller, self._log, self.h, self.n
+        control_every, max_speed, check_every = self.control_every, self.max_speed, self.check_every
+        names, others, observe = self._names, self._others, self.observe
+        full = log.full
+        Q, QD = log.q, log.qd
+        R, RD, RDD = self.reference.r, self.reference.rd, self.reference.rdd
+        disturbance = self.reference.disturbance
+        zero_u = self._zero_u
+        warnings, warnings_bytes = self._warnings, self._warnings_bytes
+        u, u_fb, extras = self.u, self.u_fb, self.extras
+        p_now, p_before, ref = self._p_now, self._p_before, self._ref
+        next_tick, checked = self._next_tick, self._checked
+        bar = self._bar
+        k = self.k
+        stop = k + count
+        try:
+            while True:
+                t = k * h
+                self.t = t
+                tick = k == next_tick
+                if tick:
+                    next_tick += control_every
+                    ref = ReferenceSample(t, R[k], RD[k], RDD[k])
+                    p_before = p_now
+                    meas = self.measurement
+                    try:
+                        out = controller.compute(meas, ref)
+                    except SimulationError:
+                        raise
+                    except (UserError, FloatingPointError, np.linalg.LinAlgError) as exc:
+                        # e.g. no closed pose for the measured state, or a projection or solve
+                        # that a diverging loop broke: the state check names the divergence first
+                        _check_rows(log, checked, k + 1, h, names, max_speed)
+                        raise SimulationError(t, "controller", f"failed: {exc}") from exc
+                    u = np.asarray(out.u, dtype=float)
+                    u_fb = np.asarray(out.u_feedback, dtype=float)
+                    extras = out.extras
+                    # one reduction; only a non-finite (or overflowing) sum needs the elementwise check
+                    if not math.isfinite(u.sum()) and not np.isfinite(u).all():
+                        _check_rows(log, checked, k + 1, h, names, max_speed)
+                        j = int(np.flatnonzero(~np.isfinite(u))[0])
+                        raise SimulationError(t, f"controller input u[{j}]", "is not finite")
+                    p_now = controller.parameters
+                    if full:
+                        held = min(next_tick, n)
+                        log.hold(k, held, out, u, u_fb)
+                        # the new estimates, up to and including the next tick (which uses them)
+                        log.p_hat[k + 1 : held + 1] = p_now
+                log.count = k + 1
+                if others:
+                    meas = self.measurement
+                    w = disturbance[k] if disturbance is not None else zero_u
+                    if not tick:
+                        ref = ReferenceSample(t, R[k], RD[k], RDD[k])
+                        p_before = p_now
+                    sample = Sample(k, t, meas.q, meas.qd, u, u_fb, w, ref, p_before, extras, tick, plant)
+                    for rec in others:
+                        rec.record(sample)
+                if last and k + 1 == stop:
+                    break
+                plant.apply(u if disturbance is None else u + disturbance[k])
+                plant.step()
+                if warnings.tobytes() != warnings_bytes:
+                    _check_rows(log, checked, k + 1, h, names, max_speed)
+                    _check_warnings(plant, t, self._warnings_seen)
+                    self._warnings_seen = warnings.copy()  # not a divergence (e.g. contact buffer full)
+                    warnings_bytes = warnings.tobytes()
+                if k + 1 - checked >= check_every:
+                    _check_rows(log, checked, k + 1, h, names, max_speed)
+                    checked = k + 1
+                if bar is not None and k % 2000 == 0 and k:
+                    bar.update(2000)
+                k += 1
+                # the next sample's measurement
+                meas = plant.measure(k * h)
+                self.measurement = meas
+                Q[k] = meas.q
+                QD[k] = meas.qd
+                if observe is not None:
+                    observe(meas)
+                if k == stop:
+                    break
+            self.t = k * h  # the current sample's time
+        finally:
+            self.k = k
+            self.u, self.u_fb, self.extras = u, u_fb, extras
+            self._p_now, self._p_before, self._ref = p_now, p_before, ref
+            self._next_tick, self._checked = next_tick, checked
+            self._warnings_bytes = warnings_bytes
+
+    def _finish(self, ok: bool, reason: str | None) -> None:
+        self._finished = True
+        if self._bar is not None:
+            self._bar.close()
+        for rec in self._started:
+            rec.finish(ok, reason)
+
+    @contextlib.contextmanager
+    def _finishing_on_error(self) -> Iterator[None]:
+        """Finish the recorders with the reason of an error that ends the run."""
+        try:
+            yield
+        except SimulationError as exc:
+            self._fail(str(exc))
+            raise
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (errors.Interrupted says which)
+            self._fail(f"{str(exc) or 'interrupted by the user'} at t = {self.t:.3f} s")
+            raise
+        except Exception as exc:  # recorders must still learn why the run ended
+            self._fail(f"{type(exc).__name__}: {exc} (at t = {self.t:.3f} s)")
+            raise
+        except BaseException:
+            self._fail("interrupted")
+            raise
+
+    def _fail(self, reason: str) -> None:
+        if not self._finished:
+            self._finish(False, reason)
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -378,7 +654,7 @@ def simulate(
 ) -> None:
     """Run ``controller`` on ``plant`` along ``reference``: ``reference.n_samples`` samples
     with a plant step between consecutive ones (the last sample is recorded, not stepped
-    past).
+    past). A :class:`Run` taken to its end.
 
     Args:
         control_every: controller period in plant steps (2 -> 250 Hz on a 500 Hz plant).
@@ -396,141 +672,22 @@ def simulate(
             reported a bad state or input, or the controller failed; recorders are
             finished with ``ok=False`` and the reason first.
     """
-    n = reference.n_samples
-    h = float(plant.model.opt.timestep)
-    if n > 1 and abs((reference.t[1] - reference.t[0]) - h) > 1e-9 * max(1.0, h):
-        raise UserError(
-            f"reference time step {reference.t[1] - reference.t[0]:g} s differs from the plant step {h:g} s"
-        )
-    if first_tick is None:
-        first_tick = control_every - 1
-    if reset:
-        plant.reset()
-    meas = plant.measure(0.0)
-    if reset:
-        controller.reset(meas)
-    n_u = plant.n_inputs
-    disturbance = reference.disturbance
-    zero_u = np.zeros(n_u)
-    u = zero_u.copy()
-    u_fb = zero_u.copy()
-    extras: dict[str, Any] = {}
-    info = RunInfo(
-        name=name,
-        n_samples=n,
-        timestep=h,
+    Run(
+        plant,
+        controller,
+        reference,
         control_every=control_every,
-        coordinate_names=list(plant.coordinate_names),
-        parameter_names=list(controller.parameter_names),
-        true_parameters=None if true_parameters is None else np.asarray(true_parameters, float),
-        options=dict(options or {}),
-        plant=plant,
-    )
-    arrays = [rec for rec in recorders if isinstance(rec, ArrayRecorder)]
-    others = [rec for rec in recorders if not isinstance(rec, ArrayRecorder)]
-    names = list(plant.coordinate_names)
-    p_now = controller.parameters
-    started: list[Recorder] = []
-    bar = _progress_bar(n, progress, name)
-    ok, reason = False, "interrupted"
-    t = 0.0
-    warnings = plant.data.warning.number  # a live view of MuJoCo's counters
-    warnings_seen = warnings.copy()
-    warnings_bytes = warnings.tobytes()
-    checked = 0  # samples 0 … checked − 1 passed the measured-state check
-    log: _RunLog | None = None
-    try:
-        for rec in arrays:
-            rec.start(info)
-            started.append(rec)
-        log = _RunLog(n, h, meas, n_u, len(p_now), reference, arrays)
-        for rec in arrays:
-            rec.bind(log)
-        for rec in others:
-            rec.start(info)
-            started.append(rec)
-        Q, QD, full = log.q, log.qd, log.full
-        R, RD, RDD = reference.r, reference.rd, reference.rdd
-        if full:  # the estimates up to the first tick (which uses them)
-            log.p_hat[: min(first_tick + 1, n)] = p_now
-        next_tick = first_tick
-        p_before = p_now
-        ref = None
-        for k in range(n):
-            t = k * h
-            meas = plant.measure(t)
-            Q[k] = meas.q
-            QD[k] = meas.qd
-            if observe is not None:
-                observe(meas)
-            tick = k == next_tick
-            if tick:
-                next_tick += control_every
-                ref = ReferenceSample(t, R[k], RD[k], RDD[k])
-                p_before = p_now
-                try:
-                    out = controller.compute(meas, ref)
-                except SimulationError:
-                    raise
-                except (UserError, FloatingPointError, np.linalg.LinAlgError) as exc:
-                    # e.g. no closed pose for the measured state, or a projection or solve
-                    # that a diverging loop broke: the state check names the divergence first
-                    _check_rows(log, checked, k + 1, h, names, max_speed)
-                    raise SimulationError(t, "controller", f"failed: {exc}") from exc
-                u = np.asarray(out.u, dtype=float)
-                u_fb = np.asarray(out.u_feedback, dtype=float)
-                extras = out.extras
-                # one reduction; only a non-finite (or overflowing) sum needs the elementwise check
-                if not math.isfinite(u.sum()) and not np.isfinite(u).all():
-                    _check_rows(log, checked, k + 1, h, names, max_speed)
-                    j = int(np.flatnonzero(~np.isfinite(u))[0])
-                    raise SimulationError(t, f"controller input u[{j}]", "is not finite")
-                p_now = controller.parameters
-                if full:
-                    stop = min(next_tick, n)
-                    log.hold(k, stop, out, u, u_fb)
-                    # the new estimates, up to and including the next tick (which uses them)
-                    log.p_hat[k + 1 : stop + 1] = p_now
-            log.count = k + 1
-            if others:
-                w = disturbance[k] if disturbance is not None else zero_u
-                if not tick:
-                    ref = ReferenceSample(t, R[k], RD[k], RDD[k])
-                    p_before = p_now
-                sample = Sample(k, t, meas.q, meas.qd, u, u_fb, w, ref, p_before, extras, tick, plant)
-                for rec in others:
-                    rec.record(sample)
-            if k == n - 1:
-                break
-            plant.apply(u if disturbance is None else u + disturbance[k])
-            plant.step()
-            if warnings.tobytes() != warnings_bytes:
-                _check_rows(log, checked, k + 1, h, names, max_speed)
-                _check_warnings(plant, t, warnings_seen)
-                warnings_seen = warnings.copy()  # not a divergence (e.g. contact buffer full)
-                warnings_bytes = warnings.tobytes()
-            if k + 1 - checked >= check_every:
-                _check_rows(log, checked, k + 1, h, names, max_speed)
-                checked = k + 1
-            if bar is not None and k % 2000 == 0 and k:
-                bar.update(2000)
-        _check_rows(log, checked, log.count, h, names, max_speed)
-        check_finite_state(plant, t, max_speed)
-        ok, reason = True, None
-    except SimulationError as exc:
-        reason = str(exc)
-        raise
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (errors.Interrupted says which)
-        reason = f"{str(exc) or 'interrupted by the user'} at t = {t:.3f} s"
-        raise
-    except Exception as exc:  # recorders must still learn why the run ended
-        reason = f"{type(exc).__name__}: {exc} (at t = {t:.3f} s)"
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-        for rec in started:
-            rec.finish(ok, reason)
+        first_tick=first_tick,
+        recorders=recorders,
+        name=name,
+        true_parameters=true_parameters,
+        options=options,
+        progress=progress,
+        max_speed=max_speed,
+        check_every=check_every,
+        observe=observe,
+        reset=reset,
+    ).run_to_end()
 
 
 def sample_count(duration: float, timestep: float) -> int:

@@ -54,9 +54,13 @@ from iorac_mj import cli
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import flatten_metrics, format_estimate, json_safe, markdown_table, mean_ci
 from iorac_mj.errors import UserError
+from iorac_mj.scenarios import registry
+from iorac_mj.scenarios.registry import study_for
 
 PROG = "sweep"
-#: the experiments a sweep can run (the modules experiments/<name>.py)
+#: the experiments a sweep can run (the modules experiments/<name>.py): the scenario
+#: registry's
+EXPERIMENTS = registry.EXPERIMENTS
 EXPERIMENTS = (
     "arm4d_link4",
     "arm4d_link34",
@@ -74,28 +78,6 @@ MAX_FIGURES = 12
 MAIN = re.compile(r"rms|TAE|JAE|reduction", re.IGNORECASE)
 PRIORITY = re.compile(r"power|error", re.IGNORECASE)
 TRUE_WORDS, FALSE_WORDS = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
-
-
-def study_for(experiment: str):
-    """A fresh :class:`~iorac_mj.studies.base.Study` of ``experiment`` (the one
-    experiments/<experiment>.py runs)."""
-    if experiment.startswith("arm4d_"):
-        from iorac_mj.studies.arm4d import Arm4DStudy
-
-        return Arm4DStudy(experiment.removeprefix("arm4d_"))
-    if experiment == "tawe_no_wki":
-        from iorac_mj.studies.tawe import TaweStudy
-
-        return TaweStudy()
-    if experiment == "tawe_wki":
-        from iorac_mj.studies.tawe_wki import TaweWkiStudy
-
-        return TaweWkiStudy()
-    if experiment == "wam_joint_control":
-        from iorac_mj.studies.wam import WamStudy
-
-        return WamStudy()
-    raise UserError(f"unknown experiment {experiment!r}; choose one of {', '.join(EXPERIMENTS)}")
 
 
 # ---------------------------------------------------------------------------------------

@@ -19,8 +19,8 @@ from matplotlib.axes import Axes  # noqa: E402
 from mpl_toolkits.mplot3d import Axes3D  # noqa: E402
 
 from iorac_mj import cli  # noqa: E402
-from iorac_mj.scenarios.arm4d import Arm4DStudy  # noqa: E402
 from iorac_mj.studies import wam as wam_study  # noqa: E402
+from iorac_mj.studies.arm4d import Arm4DStudy  # noqa: E402
 from iorac_mj.studies.base import run_study  # noqa: E402
 from iorac_mj.studies.tawe import TaweStudy  # noqa: E402
 from iorac_mj.studies.tawe_wki import TaweWkiStudy  # noqa: E402

@@ -219,3 +219,51 @@ def test_tawe_domain_with_a_compliant_strap():
     first = run()
     assert np.max(np.abs(first)) > 0.01
     np.testing.assert_array_equal(first, run())
+
+
+def test_environment_steps_are_the_runners_steps():
+    """One runner: a Gymnasium episode with a fixed action sequence steps the plant exactly
+    as :func:`iorac_mj.sim.simulate` does with a controller returning the same torques on
+    the same control ticks (t = 0, 4 ms, …) and the episode's reference and disturbance."""
+    import gymnasium
+
+    from iorac_mj.interfaces import ControlOutput, Reference
+    from iorac_mj.sim import ArrayRecorder, simulate
+
+    env = gymnasium.make("iorac_mj/Arm4DTrack-v0", time_limit=0.2, disturbance=True)
+    env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (20, 4))
+    angles = []
+    for a in actions:
+        env.step(a.astype(np.float32))
+        angles.append(env.unwrapped.measurement.q.copy())
+    task = env.unwrapped.task
+    torques = np.clip(actions.astype(np.float32).astype(float), -1, 1) * task.torque_limit
+
+    class Replay:
+        parameter_names = ()
+        parameters = np.zeros(0)
+
+        def reset(self, measurement):
+            self.i = 0
+
+        def compute(self, measurement, ref):
+            u = torques[min(self.i, len(torques) - 1)]  # the last sample's tick holds over no step
+            self.i += 1
+            return ControlOutput(u, np.zeros(4))
+
+    episode = task.episode
+    ref = episode.reference
+    n = 2 * len(actions) + 1
+    arrays = ArrayRecorder()
+    simulate(
+        episode.plant,
+        Replay(),
+        Reference(ref.t[:n], ref.r[:n], ref.rd[:n], ref.rdd[:n], ref.disturbance[:n]),
+        control_every=2,
+        first_tick=0,
+        recorders=[arrays],
+        progress=False,
+    )
+    np.testing.assert_array_equal(np.array(angles), arrays.result()["q"][2::2])

@@ -631,3 +631,37 @@ def test_arm4d_iorac_options_reach_the_residual_controller():
         make("iorac_mj/Arm4DTrack-v0", iorac_options={"gains": "study"})
     with pytest.raises(ConfigError, match="rigid plant"):
         make("iorac_mj/Arm4DTrack-v0", iorac_options={"uncertain_body": "consistent"})
+
+
+def test_arm4d_controller_options_as_keywords_equal_iorac_options():
+    """The scenario's controller options as keywords, named as the experiments name them
+    (``gymnasium.make(..., adaptation="robust")``, and the dm_control suite's task
+    functions), build the same controller as ``iorac_options``; unknown names list the
+    valid ones, and one option given two ways must agree."""
+    from iorac_mj import envs
+    from iorac_mj.errors import ConfigError
+
+    by_keyword = make("iorac_mj/Arm4DTrack-v0", time_limit=0.04, residual=True, adaptation="robust")
+    by_mapping = make(
+        "iorac_mj/Arm4DTrack-v0", time_limit=0.04, residual=True, iorac_options={"adaptation": "robust"}
+    )
+    study_law = make("iorac_mj/Arm4DTrack-v0", time_limit=0.04, residual=True)
+    runs = []
+    for env in (by_keyword, by_mapping, study_law):
+        env.reset(seed=1)
+        runs.append(
+            [env.step(np.zeros(4, np.float32))[4]["torque"] for _ in range(env.unwrapped.task.n_steps)]
+        )
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])  # the option reached the controller
+    assert by_keyword.unwrapped.task.iorac_options == {"adaptation": "robust"}
+    with pytest.raises(ConfigError, match="unknown option.*gains.*takes fidelity, uncertain_body"):
+        make("iorac_mj/Arm4DTrack-v0", gains="study")
+    with pytest.raises(ConfigError, match="given twice"):
+        make("iorac_mj/Arm4DTrack-v0", adaptation="robust", iorac_options={"adaptation": "study"})
+    with pytest.raises(ConfigError, match="adaptation"):
+        make("iorac_mj/Arm4DTrack-v0", adaptation="fast")  # the scenario's own validation
+    dm_env = envs.load("arm4d", "track", task_kwargs={"adaptation": "robust", "time_limit": 0.04})
+    assert dm_env.task.logic.iorac_options == {"adaptation": "robust"}
+    with pytest.raises(ConfigError, match="unknown option"):
+        envs.load("arm4d", "hold", task_kwargs={"gains": "study"})

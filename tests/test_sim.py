@@ -325,3 +325,67 @@ def test_recorders_learn_why_a_run_failed():
     assert ok is False and "u[0]" in reason
     # the failing tick (the third, k = 5) is not recorded; the samples before it are
     assert [s["index"] for s in rec.samples] == [0, 1, 2, 3, 4]
+
+
+# ------------------------------------------------------------------- the stepping API
+@pytest.mark.parametrize("chunks", [(1,) * 18, (5, 7, 6), (18,), (3, 15)])
+def test_a_run_stepped_in_chunks_is_the_whole_run(chunks):
+    """The environments' stepping API (:class:`iorac_mj.sim.Run`): a run advanced in any
+    chunks, then run to its end, gives every recorded row, tick and plant input of the
+    same run done by :func:`simulate` in one go."""
+    from iorac_mj.sim import Run
+
+    n, w = 19, np.linspace(-1.0, 1.0, 19)[:, None]
+    _, whole_ctrl, whole = run(n, control_every=3, first_tick=1, disturbance=w)
+    plant, ctrl, rec = SlidePlant(), CountingController(), ListRecorder()
+    arrays = ArrayRecorder(extras=("calls_after",))
+    stepped = Run(
+        plant,
+        ctrl,
+        reference(n, disturbance=w),
+        control_every=3,
+        first_tick=1,
+        recorders=[arrays, rec],
+        progress=False,
+    )
+    for count in chunks:
+        stepped.advance(count)
+        assert stepped.measurement.t == pytest.approx(stepped.k * H)
+    assert stepped.k == n - 1
+    with pytest.raises(RuntimeError, match="past its last"):
+        stepped.advance(1)  # the last sample is recorded, never stepped past
+    stepped.run_to_end()
+    for key in ("index", "t", "q", "qd", "u", "u_feedback", "w", "p", "tick", "ref_t"):
+        np.testing.assert_array_equal(rec.column(key), whole.column(key), err_msg=key)
+    assert [s["extras"] for s in rec.samples] == [s["extras"] for s in whole.samples]
+    assert ctrl.seen[-1][0] == whole_ctrl.seen[-1][0] and len(ctrl.seen) == len(whole_ctrl.seen)
+    assert rec.finished == (True, None)
+    a = arrays.result()
+    np.testing.assert_array_equal(a["q"][:, 0], rec.column("q")[:, 0])
+    with pytest.raises(RuntimeError, match="finished"):
+        stepped.advance(1)
+
+
+def test_a_stopped_or_failing_run_finishes_its_recorders_once():
+    """``close`` ends a run stopped early (``interrupted``-style reason); an error inside
+    ``advance`` finishes the recorders with the runner's reason, and nothing after it
+    finishes them again."""
+    from iorac_mj.sim import Run
+
+    rec = ListRecorder()
+    stopped = Run(SlidePlant(), CountingController(), reference(10), recorders=[rec], progress=False)
+    stopped.advance(4)
+    stopped.close()
+    assert rec.finished == (False, "stopped at t = 0.040 s")
+    stopped.close()
+    assert rec.finished == (False, "stopped at t = 0.040 s")
+    rec = ListRecorder()
+    failing = Run(
+        SlidePlant(), CountingController(fail_at_call=2), reference(10), recorders=[rec], progress=False
+    )
+    with pytest.raises(SimulationError, match="not finite"):
+        failing.advance(9)
+    ok, reason = rec.finished
+    assert not ok and "u[0]" in reason and "t = 0.05" in reason  # the third tick, sample 5
+    failing.close()
+    assert rec.finished == (ok, reason)

@@ -49,6 +49,7 @@ from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.interfaces import Controller, Measurement, Plant, Recorder, Reference, Sample
 from iorac_mj.robots import arm4d
 from iorac_mj.scenarios import arm4d as arm4d_scenario
+from iorac_mj.scenarios import registry
 from iorac_mj.scenarios.core import Scenario
 from iorac_mj.sim import sample_count
 
@@ -723,37 +724,33 @@ class WamTask(Task):
         return out
 
 
-#: the registry: task name → task
-TASKS: dict[str, Task] = {
-    t.name: t
-    for t in (
-        Arm4DTask(
-            "arm4d_link4",
-            "link4",
-            "Arm4D, unknown body on link 4 (Fig. 2)",
-            duration=120.0,
-            feedbacks=("iorac",),
-        ),
-        Arm4DTask(
-            "arm4d_link34",
-            "link34",
-            "Arm4D, unknown bodies on links 3 and 4 (Fig. 3)",
-            duration=240.0,
-            feedbacks=("iorac",),
-        ),
-        Arm4DTask(
-            "arm4d_disturbance",
-            "disturbance",
-            "Arm4D, links 3 and 4 unknown, 4–9 Hz joint disturbance (Fig. 4)",
-            duration=120.0,
-            feedbacks=("iorac", "pd", "smc"),
-        ),
-        TaweTask(),
-        TremorTask(),
-        WamTask("clean"),
-        WamTask("noisy"),
-    )
+#: the tasks of each benchmark entry of the scenario registry, by task name
+TASK_BUILDERS: dict[str, Callable[[], Task]] = {
+    "arm4d_link4": lambda: Arm4DTask(
+        "arm4d_link4", "link4", "Arm4D, unknown body on link 4 (Fig. 2)", duration=120.0, feedbacks=("iorac",)
+    ),
+    "arm4d_link34": lambda: Arm4DTask(
+        "arm4d_link34",
+        "link34",
+        "Arm4D, unknown bodies on links 3 and 4 (Fig. 3)",
+        duration=240.0,
+        feedbacks=("iorac",),
+    ),
+    "arm4d_disturbance": lambda: Arm4DTask(
+        "arm4d_disturbance",
+        "disturbance",
+        "Arm4D, links 3 and 4 unknown, 4–9 Hz joint disturbance (Fig. 4)",
+        duration=120.0,
+        feedbacks=("iorac", "pd", "smc"),
+    ),
+    "tawe_no_wki": TaweTask,
+    "tawe_tremor": TremorTask,
+    "wam_clean": lambda: WamTask("clean"),
+    "wam_noisy": lambda: WamTask("noisy"),
 }
+registry.require_same("benchmark tasks", TASK_BUILDERS, registry.BENCHMARK_TASKS)
+#: the registry: task name → task, in the scenario registry's order
+TASKS: dict[str, Task] = {name: TASK_BUILDERS[name]() for name in registry.BENCHMARK_TASKS}
 
 
 # ---------------------------------------------------------------------------------------

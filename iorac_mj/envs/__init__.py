@@ -33,6 +33,7 @@ from dm_control.rl import control
 
 from iorac_mj.envs import arm4d, tawe, wam
 from iorac_mj.envs.core import Randomization
+from iorac_mj.scenarios import registry
 
 _DOMAINS = {"arm4d": arm4d, "tawe": tawe, "wam": wam}
 
@@ -41,15 +42,9 @@ ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
     (name, task) for name, module in _DOMAINS.items() for task in module.SUITE
 )
 
-#: Gymnasium ID -> (entry point, keyword arguments)
-ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = {
-    "iorac_mj/Arm4DTrack-v0": ("iorac_mj.envs.arm4d:Arm4DEnv", {"task": "track"}),
-    "iorac_mj/Arm4DHold-v0": ("iorac_mj.envs.arm4d:Arm4DEnv", {"task": "hold"}),
-    "iorac_mj/TaweTrack-v0": ("iorac_mj.envs.tawe:TaweEnv", {"task": "track"}),
-    "iorac_mj/TaweTremor-v0": ("iorac_mj.envs.tawe:TaweEnv", {"task": "tremor"}),
-    "iorac_mj/WamTrack-v0": ("iorac_mj.envs.wam:WamEnv", {"task": "track"}),
-    "iorac_mj/WamTrackNoisy-v0": ("iorac_mj.envs.wam:WamEnv", {"task": "track", "noisy": True}),
-}
+#: Gymnasium ID -> (entry point, keyword arguments): the scenario registry's
+ENV_IDS: dict[str, tuple[str, dict[str, Any]]] = registry.GYM_IDS
+registry.require_same("dm_control suite", ALL_TASKS, registry.DM_CONTROL_TASKS)
 
 
 def _register() -> None:

@@ -30,7 +30,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_control.utils import containers
 
-from iorac_mj.envs.core import SIGNAL_STREAM, Randomization, TrackingTask, episode_rng
+from iorac_mj.envs.core import SIGNAL_STREAM, Randomization, TrackingTask, episode_rng, merge_options
 from iorac_mj.envs.dm_task import environment
 from iorac_mj.envs.gym_env import TrackingEnv
 from iorac_mj.envs.physics import RobotPhysics
@@ -59,8 +59,9 @@ class Physics(RobotPhysics):
         return self.site_position("end")
 
 
-#: the Arm4DConfig fields an environment's IO-RAC controller may take (``iorac_options``)
-IORAC_OPTIONS = ("fidelity", "uncertain_body", "adaptation", "projection", "theta0", "adapt")
+#: the Arm4DConfig fields an environment's IO-RAC controller may take (keywords, or
+#: ``iorac_options``): the scenario's controller options
+IORAC_OPTIONS = arm4d_scenario.CONTROLLER_OPTIONS
 
 
 class Arm4DTask(TrackingTask):
@@ -76,6 +77,8 @@ class Arm4DTask(TrackingTask):
             model-based IO-RAC controller (``residual=True``), among :data:`IORAC_OPTIONS`,
             e.g. ``{"uncertain_body": "consistent", "adaptation": "robust"}`` with the rigid
             plant (docs/arm4d.md A12, A13); default the study's.
+        **options: the same fields as keywords (``adaptation="robust"``), the names the
+            experiments' options have; an option given both ways must agree.
     """
 
     domain = "arm4d"
@@ -92,15 +95,13 @@ class Arm4DTask(TrackingTask):
         plant: str = "original",
         disturbance: bool = False,
         iorac_options: Mapping[str, Any] | None = None,
+        **options: Any,
     ):
         if plant not in robot.PLANTS:
             raise ConfigError(f"plant must be one of {', '.join(robot.PLANTS)}, got {plant!r}")
         self.plant_kind = plant
         self.disturbance = bool(disturbance)
-        self.iorac_options = dict(iorac_options or {})
-        unknown = sorted(set(self.iorac_options) - set(IORAC_OPTIONS))
-        if unknown:
-            raise ConfigError(f"iorac_options: unknown {unknown}; choose from {', '.join(IORAC_OPTIONS)}")
+        self.iorac_options = merge_options(IORAC_OPTIONS, iorac_options, options)
         self.study_config()  # invalid values fail here, with the study's message
         super().__init__(time_limit=time_limit, randomize=randomize)
 
@@ -193,7 +194,7 @@ class Arm4DEnv(TrackingEnv):
 
     Args:
         task: ``"track"`` or ``"hold"``.
-        time_limit, randomize, plant, disturbance, iorac_options: see :class:`Arm4DTask`.
+        time_limit, randomize, plant, disturbance, iorac_options, options: see :class:`Arm4DTask`.
         residual, residual_scale, render_mode, width, height: see
             :class:`~iorac_mj.envs.gym_env.TrackingEnv`.
     """
@@ -214,6 +215,7 @@ class Arm4DEnv(TrackingEnv):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
+        **options: Any,
     ):
         tasks = {"track": Arm4DTrack, "hold": Arm4DHold}
         if task not in tasks:
@@ -224,6 +226,7 @@ class Arm4DEnv(TrackingEnv):
             plant=plant,
             disturbance=disturbance,
             iorac_options=iorac_options,
+            **options,
         )
         super().__init__(
             logic,
@@ -242,9 +245,14 @@ def track(
     plant: str = "original",
     disturbance: bool = False,
     environment_kwargs: dict[str, Any] | None = None,
+    iorac_options: Mapping[str, Any] | None = None,
+    **options: Any,
 ) -> control.Environment:
-    """Track the study's random harmonic joint reference from q0 (reward: tracking error)."""
-    logic = Arm4DTrack(time_limit=time_limit, plant=plant, disturbance=disturbance)
+    """Track the study's random harmonic joint reference from q0 (reward: tracking error;
+    ``iorac_options``/``options``: the task's model-based controller, see :class:`Arm4DTask`)."""
+    logic = Arm4DTrack(
+        time_limit=time_limit, plant=plant, disturbance=disturbance, iorac_options=iorac_options, **options
+    )
     return environment(logic, Physics, random, environment_kwargs)
 
 
@@ -254,6 +262,10 @@ def hold(
     random: Any = None,
     plant: str = "original",
     environment_kwargs: dict[str, Any] | None = None,
+    iorac_options: Mapping[str, Any] | None = None,
+    **options: Any,
 ) -> control.Environment:
-    """Hold a random pose near q0 (the ``home`` keyframe) against gravity (constant reference)."""
-    return environment(Arm4DHold(time_limit=time_limit, plant=plant), Physics, random, environment_kwargs)
+    """Hold a random pose near q0 (the ``home`` keyframe) against gravity (constant reference;
+    ``iorac_options``/``options``: the task's model-based controller, see :class:`Arm4DTask`)."""
+    logic = Arm4DHold(time_limit=time_limit, plant=plant, iorac_options=iorac_options, **options)
+    return environment(logic, Physics, random, environment_kwargs)

@@ -25,7 +25,7 @@ randomisation from ``default_rng([seed, 1])`` and the sensor noise from
 from __future__ import annotations
 
 import collections
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -33,8 +33,9 @@ import mujoco
 import numpy as np
 from dm_control.utils import rewards
 
-from iorac_mj.errors import ConfigError
-from iorac_mj.interfaces import Controller, Measurement, Plant, Reference, ReferenceSample
+from iorac_mj.errors import ConfigError, SimulationError
+from iorac_mj.interfaces import Controller, ControlOutput, Measurement, Plant, Reference, ReferenceSample
+from iorac_mj.sim import Run
 
 #: Generator streams of an episode seed: signals (the study's draws), randomisation, noise
 SIGNAL_STREAM, RANDOMIZATION_STREAM, NOISE_STREAM = 0, 1, 2
@@ -151,6 +152,29 @@ def as_randomization(value: bool | Randomization | Mapping[str, Range] | None) -
             raise ConfigError(f"randomize: unknown entries {unknown}; known: {', '.join(sorted(known))}")
         return Randomization(**dict(value))
     raise ConfigError(f"randomize: expected a bool, a Randomization or a mapping, got {type(value).__name__}")
+
+
+def merge_options(
+    names: Sequence[str], mapping: Mapping[str, Any] | None, keywords: Mapping[str, Any]
+) -> dict[str, Any]:
+    """A scenario's options given as a mapping (e.g. ``iorac_options``) and as keywords,
+    merged: each name among ``names`` (the scenario's options, spelled as the
+    experiments' options are), a name given both ways with one value.
+
+    Raises:
+        ConfigError: an unknown name (the message lists the valid ones) or two values.
+    """
+    merged = dict(mapping or {})
+    for key, value in keywords.items():
+        if key in merged and merged[key] != value:
+            raise ConfigError(
+                f"option {key!r} given twice with different values ({merged[key]!r}, {value!r})"
+            )
+        merged[key] = value
+    unknown = sorted(set(merged) - set(names))
+    if unknown:
+        raise ConfigError(f"unknown option(s) {', '.join(unknown)}; this task takes {', '.join(names)}")
+    return merged
 
 
 @dataclass
@@ -388,8 +412,11 @@ class TrackingTask:
         return self.extra_reward(simulation, tracking)
 
     def diverged(self, simulation: Simulation) -> bool:
-        """The true state is not finite, a rate exceeds :attr:`max_speed`, a coordinate
-        left its bounds, or MuJoCo reset an unstable state."""
+        """The runner stopped the episode (:attr:`Simulation.failure`), the true state
+        is not finite, a rate exceeds :attr:`max_speed`, a coordinate left its bounds, or
+        MuJoCo reset an unstable state."""
+        if simulation.failure is not None:  # the runner stopped the episode
+            return True
         q, qd = simulation.true_state()
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return True
@@ -399,7 +426,8 @@ class TrackingTask:
 
     def info(self, simulation: Simulation) -> dict[str, Any]:
         """``time`` [s], ``tracking_error`` (true q − r of the tracked coordinates
-        [rad]) and its norm, the applied motor ``torque`` [N m], then the task's extras."""
+        [rad]) and its norm, the applied motor ``torque`` [N m], ``divergence`` (the
+        runner's reason, only when it stopped the episode), then the task's extras."""
         q, _ = simulation.true_state()
         error = self.tracking_error(q, simulation.k)
         out = {
@@ -408,27 +436,54 @@ class TrackingTask:
             "tracking_error_norm": float(np.linalg.norm(error)),
             "torque": simulation.torque.copy(),
         }
+        if simulation.failure is not None:  # why the runner stopped the episode
+            out["divergence"] = simulation.failure
         out.update(self.extra_info(simulation))
         return out
 
 
-class Simulation:
-    """Steps a :class:`TrackingTask`'s plant sample by sample, as
-    :func:`iorac_mj.sim.simulate` does.
+class HeldInput:
+    """The environments' controller in the runner: on each control tick, the input the
+    last action holds (the torque on the motors, zero on the other plant inputs)."""
 
-    At plant sample k (t = k h) the plant receives the held input plus the episode's
-    disturbance ``w[k]``, steps once, and is measured at sample k + 1.
+    parameter_names: tuple[str, ...] = ()
+    parameters = np.zeros(0)  # no estimates (read by the runner on every tick)
+
+    def __init__(self, n_inputs: int):
+        self._zero = np.zeros(n_inputs)
+        self.output = ControlOutput(self._zero.copy(), self._zero)
+
+    def hold(self, u: np.ndarray) -> None:
+        self.output = ControlOutput(u, self._zero)
+
+    def reset(self, measurement: Measurement) -> None:
+        self.output = ControlOutput(self._zero.copy(), self._zero)
+
+    def compute(self, measurement: Measurement, ref: ReferenceSample) -> ControlOutput:
+        return self.output
+
+
+class Simulation:
+    """Steps a :class:`TrackingTask`'s plant through the runner
+    (:class:`iorac_mj.sim.Run`, the loop :func:`iorac_mj.sim.simulate` runs): at plant
+    sample k (t = k h) the plant receives the held input plus the episode's disturbance
+    ``w[k]``, steps once, and is measured at sample k + 1 (MuJoCo's warnings and the
+    state checked as in every run).
+
+    A step the runner stops (a divergence it detects: MuJoCo reset a bad state, a
+    non-finite or runaway state) ends the episode: :attr:`failure` holds the runner's
+    reason and :meth:`TrackingTask.diverged` is true.
     """
 
     def __init__(self, task: TrackingTask):
         self.task = task
-        self.k = 0
-        self.measurement: Measurement | None = None
         self.torque = np.zeros(len(task.action_names))
-        self._input = np.zeros(task.nominal_plant().n_inputs)
-        #: called with every measurement after a plant step (a controller's per-sample
-        #: estimator, as ``simulate(..., observe=...)``)
-        self.observer: Callable[[Measurement], None] | None = None
+        self._held = HeldInput(task.nominal_plant().n_inputs)
+        self._run: Run | None = None
+        self._measurement: Measurement | None = None
+        self._observer: Callable[[Measurement], None] | None = None
+        #: the runner's reason when it stopped the episode (a divergence), else None
+        self.failure: str | None = None
 
     @property
     def episode(self) -> Episode | None:
@@ -441,28 +496,72 @@ class Simulation:
         return self.task.nominal_plant() if episode is None else episode.plant
 
     @property
+    def k(self) -> int:
+        """The current plant sample."""
+        return 0 if self._run is None else self._run.k
+
+    @property
     def t(self) -> float:
         """Time of the current sample [s]."""
         return self.k * self.task.timestep
+
+    @property
+    def measurement(self) -> Measurement | None:
+        """The current sample's measurement (``None`` before the first episode)."""
+        return self._measurement if self._run is None else self._run.measurement
+
+    @measurement.setter
+    def measurement(self, value: Measurement) -> None:  # the state was set from outside
+        if self._run is None:
+            self._measurement = value
+        else:
+            self._run.measurement = value
+
+    @property
+    def observer(self) -> Callable[[Measurement], None] | None:
+        """Called with every measurement after a plant step (a controller's per-sample
+        estimator, as ``simulate(..., observe=...)``)."""
+        return self._observer
+
+    @observer.setter
+    def observer(self, value: Callable[[Measurement], None] | None) -> None:
+        self._observer = value
+        if self._run is not None:
+            self._run.observe = value
 
     def reset(self, seed: int) -> Episode:
         """Start the episode of ``seed`` at sample 0 (the plant's reset: its ``home``
         keyframe or initial pose at rest, zero input) and measure."""
         episode = self.task.new_episode(seed)
-        plant = episode.plant
-        plant.reset()
-        self.k = 0
-        self._input = np.zeros(plant.n_inputs)
+        if self._run is not None:
+            self._run.close()
+        self._run = None
+        self.failure = None
         self.torque = np.zeros(len(self.task.action_names))
-        self.measurement = plant.measure(0.0)
+        self._held = HeldInput(episode.plant.n_inputs)
+        # a control tick at the start of every control step reads the held input (both
+        # APIs hold an action, then step one control period); no recorder: the environment
+        # reads the state itself
+        self._run = Run(
+            episode.plant,
+            self._held,
+            episode.reference,
+            control_every=self.task.control_every,
+            first_tick=0,
+            name=f"{self.task.domain} {self.task.name}",
+            progress=False,
+            observe=self._observer,
+            measure_first_again=False,
+        )
         return episode
 
     def true_state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.task.true_state(self.plant, self.measurement)
 
     def hold(self, torque: np.ndarray) -> np.ndarray:
-        """Hold ``torque`` [N m] on the motors over the next plant steps, clipped to the
-        torque limits; returns the torque held."""
+        """Hold ``torque`` [N m] on the motors from the next control tick (the start of
+        the next control step, every ``control_every`` plant steps), clipped to the torque
+        limits; returns the torque held."""
         torque = np.asarray(torque, float)
         if torque.shape != self.torque.shape:
             raise ValueError(
@@ -470,24 +569,22 @@ class Simulation:
             )
         limit = self.task.torque_limit
         self.torque = np.clip(torque, -limit, limit)
-        self._input = np.zeros_like(self._input)
-        self._input[self.task.action_index] = self.torque
+        u = np.zeros(self.plant.n_inputs)
+        u[self.task.action_index] = self.torque
+        self._held.hold(u)
         return self.torque
 
     def advance(self, n: int) -> None:
-        """``n`` plant steps with the held input (+ the disturbance of each sample)."""
-        episode = self.task.episode
-        if episode is None:
+        """``n`` plant steps with the held input (+ the disturbance of each sample); a
+        step the runner stops ends the episode (:attr:`failure`)."""
+        run = self._run
+        if run is None or self.task.episode is None:
             raise RuntimeError("no episode: reset first")
-        plant = episode.plant
-        w = episode.reference.disturbance
-        h = self.task.timestep
-        for _ in range(n):
-            if self.k + 1 >= episode.reference.n_samples:
-                raise RuntimeError("the episode is over: reset first")
-            plant.apply(self._input if w is None else self._input + w[self.k])
-            plant.step()
-            self.k += 1
-            self.measurement = plant.measure(self.k * h)
-            if self.observer is not None:
-                self.observer(self.measurement)
+        if run.k + n >= self.task.episode.reference.n_samples:
+            raise RuntimeError("the episode is over: reset first")
+        if self.failure is not None:
+            return  # the runner stopped the episode: its state stays as it was
+        try:
+            run.advance(n)
+        except SimulationError as exc:
+            self.failure = str(exc)

@@ -62,6 +62,12 @@ SMC_GAIN = np.array([1.0, 0.5, 1.0, 0.5])
 DISTURBANCE_JW = 0.4 * np.diag(DISTURBANCE_SCALE)
 
 
+#: the Arm4DConfig fields that configure the model-based controller, by the names every
+#: surface uses (the experiments' --fidelity, --uncertain-body, --adaptation,
+#: --no-projection, --theta0, --no-adapt; the environments' keywords)
+CONTROLLER_OPTIONS = ("fidelity", "uncertain_body", "adaptation", "projection", "theta0", "adapt")
+
+
 @dataclass
 class Arm4DConfig:
     """Everything that changes an Arm4D run's numbers (written into every output)."""

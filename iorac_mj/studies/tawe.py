@@ -42,6 +42,7 @@ from iorac_mj.paths import CAD_MESHES_ENV, MJCF_DIR
 from iorac_mj.robots import tawe
 from iorac_mj.scenarios.identifiability import tawe_report
 from iorac_mj.scenarios.metrics import window_stats
+from iorac_mj.scenarios.tawe import add_attachment_options, attachment_from_args
 from iorac_mj.sim import (
     ArrayRecorder,
     ControlOutput,
@@ -293,46 +294,6 @@ class ClosureMonitor:
 
     def finish(self, ok: bool, reason: str | None) -> None:
         pass
-
-
-# ------------------------------------------------------------------ attachment
-def add_attachment_options(parser: argparse.ArgumentParser) -> None:
-    """The attachment options of every TAWE experiment (docs/tawe.md T16)."""
-    g = parser.add_argument_group("human–exoskeleton attachment (docs/tawe.md T16)")
-    g.add_argument(
-        "--strap",
-        choices=tawe.STRAP_KINDS,
-        default="rigid",
-        help="rigid: the study's weld (default); compliant: a 6-DOF spring-damper strap",
-    )
-    k, b = tawe.DEFAULT_STRAP_STIFFNESS, tawe.DEFAULT_STRAP_DAMPING
-    g.add_argument(
-        "--strap-stiffness",
-        metavar="KT,KR",
-        default=None,
-        help=f"compliant strap stiffness per translation [N/m] and rotation [N·m/rad] axis (default {k[0]:g},{k[1]:g})",
-    )
-    g.add_argument(
-        "--strap-damping",
-        metavar="BT,BR",
-        default=None,
-        help=f"compliant strap damping [N·s/m, N·m·s/rad] (default {b[0]:g},{b[1]:g})",
-    )
-    g.add_argument(
-        "--misalignment",
-        metavar="DX,DY,DZ,RX,RY,RZ",
-        default=None,
-        help="exoskeleton attachment frame at rest in the hand's IMU2 frame: offset [mm], rotation "
-        "R_x R_y R_z [deg] (default 0; write --misalignment=-5,0,0,0,0,0 for a leading minus)",
-    )
-
-
-def attachment_from_args(args: argparse.Namespace) -> tawe.Attachment:
-    """The :class:`~iorac_mj.robots.tawe.params.Attachment` of the parsed options (one-line
-    ConfigError on bad values)."""
-    return tawe.Attachment.from_options(
-        args.strap, args.strap_stiffness, args.strap_damping, args.misalignment
-    )
 
 
 class InteractionRecorder:
