@@ -5,34 +5,13 @@ from __future__ import annotations
 
 import re
 import subprocess
-import unicodedata
 from pathlib import Path
 
 import pytest
+from _markdown import anchors, slug
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = re.compile(r"docs/([\w.-]+\.md)(?:#([\w\-]+))?")
-
-
-def slug(heading: str) -> str:
-    """GitHub's anchor of a Markdown heading: lower case, punctuation dropped (letters,
-    marks, digits, underscores, spaces and hyphens kept), spaces to hyphens."""
-    kept = (
-        ch
-        for ch in heading.strip().lower()
-        if ch in " -" or unicodedata.category(ch)[0] in "LMN" or unicodedata.category(ch) == "Pc"
-    )
-    return "".join(kept).replace(" ", "-")
-
-
-def anchors(doc: Path) -> set[str]:
-    out, fenced = set(), False
-    for line in doc.read_text().splitlines():
-        if line.startswith("```"):
-            fenced = not fenced
-        elif not fenced and (m := re.match(r"^#{1,6} (.*)$", line)):
-            out.add(slug(m.group(1)))
-    return out
 
 
 def _text_files() -> list[Path]:
