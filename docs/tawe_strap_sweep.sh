@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The TAWE attachment sweep of the README ("Compliant and misaligned attachment"):
+# The TAWE attachment sweep of docs/results-tawe.md ("Compliant and misaligned attachment"):
 # tawe_no_wki runs (default 20 s) against strap stiffness and misalignment, the rigid weld
 # as the reference, then one table from the runs' metrics.json (a diverged run: the time
 # from its one-line error).

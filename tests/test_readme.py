@@ -1,5 +1,6 @@
-"""The README's Python snippets run verbatim: each ```python block, as a script in a fresh
-interpreter started outside the checkout (the checkout's iorac_mj first on the path)."""
+"""The Python snippets of the README and of the docs/ pages run verbatim: each ```python
+block, as a script in a fresh interpreter started outside the checkout (the checkout's
+iorac_mj first on the path)."""
 
 from __future__ import annotations
 
@@ -15,18 +16,24 @@ ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
 
-def snippets() -> dict[str, str]:
-    """The README's python blocks, by the heading they sit under."""
-    text = (ROOT / "README.md").read_text()
+def snippets(page: Path) -> dict[str, str]:
+    """A page's python blocks, by the heading they sit under (README headings as they are,
+    a docs page's prefixed with its file name)."""
+    text = page.read_text()
+    prefix = "" if page == ROOT / "README.md" else f"{page.relative_to(ROOT).as_posix()}: "
     out: dict[str, str] = {}
     for match in BLOCK.finditer(text):
-        heading = re.findall(r"^#+ (.*)$", text[: match.start()], re.M)[-1]
+        heading = prefix + re.findall(r"^#+ (.*)$", text[: match.start()], re.M)[-1]
         key = heading if heading not in out else f"{heading} ({len(out)})"
         out[key] = match.group(1)
     return out
 
 
-SNIPPETS = snippets()
+SNIPPETS = {
+    k: v
+    for page in (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
+    for k, v in snippets(page).items()
+}
 
 
 def test_the_controller_snippet_is_found():
@@ -42,4 +49,4 @@ def test_readme_snippet_runs(heading, tmp_path):
     proc = subprocess.run(
         [sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
     )
-    assert proc.returncode == 0, f"README snippet under {heading!r} failed:\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, f"snippet under {heading!r} failed:\n{proc.stderr[-3000:]}"
