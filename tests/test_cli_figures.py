@@ -1,4 +1,4 @@
-"""The experiments' figures on short runs (issue 12): every axes is scaled to the data the
+"""The experiments' figures on short runs: every axes is scaled to the data the
 run drew (nothing clipped by a fixed range, no curve squeezed into a sliver of the axes),
 every labelled axis carries a unit, and no legend sits on the plot area.
 

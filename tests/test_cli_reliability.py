@@ -1,4 +1,4 @@
-"""The command line under hostile input and interruptions (issue 12): every bad input is one
+"""The command line under hostile input and interruptions: every bad input is one
 line on stderr with exit code 2 and leaves nothing in ``--out``; SIGTERM and SIGHUP stop a
 run like Ctrl-C (a valid MCAP log ending with an error record, exit 128 + signal); a folder
 in use or holding another run's outputs is refused (``--overwrite`` replaces them);

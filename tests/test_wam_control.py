@@ -265,7 +265,7 @@ def test_cli_short_run_writes_the_cases(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------------------
-# EKF covariance choice, q1 independence, libbarrett gains (issue 16, WAM)
+# EKF covariance choice, q1 independence, libbarrett gains (WAM)
 # ---------------------------------------------------------------------------------------
 def test_ekf_measurement_covariance_default_matches_the_noise_and_study_option():
     from dataclasses import replace

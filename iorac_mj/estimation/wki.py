@@ -100,16 +100,18 @@ __all__ = [
     "WkiObserver",
 ]
 
-STATE_SIZE = 17
-INPUT_SIZE = 7
-OBSERVATION_SIZE = 8
+# the state layout, defined once by the compiled filter (its offsets are compile-time
+# constants there); the slices of the same entries
+STATE_SIZE = wki_ekf.NX
+INPUT_SIZE = wki_ekf.NU
+OBSERVATION_SIZE = wki_ekf.NY
 
-QUAT0 = slice(0, 4)
-CW = 4
-DD0 = slice(5, 8)
-DD1 = slice(8, 11)
-KAPPA = slice(11, 14)
-KAPPA_INT = slice(14, 17)
+QUAT0 = slice(wki_ekf.Q0, wki_ekf.Q0 + 4)
+CW = wki_ekf.CW
+DD0 = slice(wki_ekf.DD0, wki_ekf.DD0 + 3)
+DD1 = slice(wki_ekf.DD1, wki_ekf.DD1 + 3)
+KAPPA = slice(wki_ekf.KAPPA, wki_ekf.KAPPA + 3)
+KAPPA_INT = slice(wki_ekf.KAPPA_INT, wki_ekf.KAPPA_INT + 3)
 
 STATE_NAMES: tuple[str, ...] = (
     "quat0_w", "quat0_x", "quat0_y", "quat0_z",

@@ -34,7 +34,9 @@ SINGULAR = 1
 NX = 17
 NU = 7
 NY = 8
-Q0 = 0  # quat0 at 0:4
+# the state layout (estimation/wki.py derives its slices from these offsets): the first
+# quaternion (4), c_w, the two wrist offsets (3 + 3), kappa and its integral (3 + 3)
+Q0 = 0
 CW = 4
 DD0 = 5
 DD1 = 8

@@ -231,7 +231,7 @@ def robust_projection(
 
 
 def adaptation_record(config: Arm4DConfig) -> dict[str, Any]:
-    """What metrics.json's config says about the update law (new keys of issue 16)."""
+    """What metrics.json's config says about the update law (keys beside the study's, added with the robust update)."""
     out: dict[str, Any] = {"adaptation": config.adaptation}
     if config.adaptation == "robust":
         projection: dict[str, Any] = dict(ROBUST_BOUNDS)
