@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 
 from iorac_mj import render  # noqa: E402  (headless GL backend before mujoco loads it)
 from iorac_mj.control.computed_torque import ComputedTorque  # noqa: E402
-from iorac_mj.foxglove import McapRecorder  # noqa: E402
+from iorac_mj.logs import McapRecorder  # noqa: E402
 from iorac_mj.robots.wam import WamPlant  # noqa: E402
 from iorac_mj.sim import ArrayRecorder, Reference, sample_count, simulate  # noqa: E402
 

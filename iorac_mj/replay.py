@@ -42,15 +42,15 @@ import numpy as np  # noqa: E402
 from iorac_mj import render  # first: picks the headless GL backend before mujoco loads it
 from iorac_mj.cli import OneLineParser  # noqa: E402
 from iorac_mj.errors import UserError
-from iorac_mj.foxglove import (  # noqa: E402
+from iorac_mj.logs import (  # noqa: E402
     METADATA_NAME,
     MODEL_FILES_PREFIX,
     TOPIC_TF,
     body_frame_names,
     model_name,
 )
-from iorac_mj.mcap_bulk import MCAP_MAGIC  # noqa: E402
-from iorac_mj.model_archive import ModelArchive, compile_archive  # noqa: E402
+from iorac_mj.logs.bulk import MCAP_MAGIC  # noqa: E402
+from iorac_mj.logs.model_archive import ModelArchive, compile_archive  # noqa: E402
 from iorac_mj.paths import resolve_project_path  # noqa: E402
 
 

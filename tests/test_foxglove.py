@@ -1,4 +1,4 @@
-"""MCAP run logs (iorac_mj.foxglove.McapRecorder) read back with the mcap reader.
+"""MCAP run logs (iorac_mj.logs.McapRecorder) read back with the mcap reader.
 
 The expected values are computed here independently: message counts from the duration and
 the rates, body poses from MuJoCo kinematics of the recorded joint angles, scene geometry
@@ -22,7 +22,7 @@ from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 from iorac_mj.errors import ConfigError, SimulationError, UserError
-from iorac_mj.foxglove import (
+from iorac_mj.logs import (
     DEFAULT_EPOCH_NS,
     McapRecorder,
     ReferencePointMarker,
@@ -429,7 +429,7 @@ def test_layout_opens_3d_and_plots_of_logged_topics(run):
 
 
 # ---------------------------------------------------------------------------------------
-# Bulk encoding (iorac_mj.mcap_bulk) against protobuf's own serializer
+# Bulk encoding (iorac_mj.logs.bulk) against protobuf's own serializer
 # ---------------------------------------------------------------------------------------
 def _columns_with_edge_values(rng, n):
     """Random doubles with exact zeros, negative zeros, NaN and infinities mixed in."""
@@ -447,8 +447,8 @@ def test_rows_encode_like_protobuf():
     from foxglove_schemas_protobuf.JointState_pb2 import JointState
     from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 
-    from iorac_mj.foxglove import ControlState
-    from iorac_mj.mcap_bulk import Rows, timestamp_rows
+    from iorac_mj.logs import ControlState
+    from iorac_mj.logs.bulk import Rows, timestamp_rows
 
     rng = np.random.default_rng(5)
     n = 300
@@ -528,7 +528,7 @@ def test_rows_encode_like_protobuf():
 def test_bulk_writer_file_reads_back_with_indexes_and_crcs(tmp_path):
     from mcap.records import Chunk, MessageIndex
 
-    from iorac_mj.mcap_bulk import BulkMcapWriter, Rows, message_records, message_records_of
+    from iorac_mj.logs.bulk import BulkMcapWriter, Rows, message_records, message_records_of
 
     rng = np.random.default_rng(2)
     path = tmp_path / "bulk.mcap"
@@ -642,8 +642,8 @@ def test_log_carries_its_model_options_seed_and_versions(run, tmp_path):
     the simulated model."""
     import shutil
 
-    from iorac_mj.foxglove import MODEL_FILES_PREFIX, MODEL_XML_ATTACHMENT
-    from iorac_mj.model_archive import ModelArchive, compile_archive, model_differences
+    from iorac_mj.logs import MODEL_FILES_PREFIX, MODEL_XML_ATTACHMENT
+    from iorac_mj.logs.model_archive import ModelArchive, compile_archive, model_differences
 
     path, _, plant, _ = run
     moved = tmp_path / "elsewhere" / "copy.mcap"
@@ -688,7 +688,7 @@ def test_batches_shrink_to_the_chunk_size(tmp_path):
 def test_wrench_arrows_follow_their_source_and_site(tmp_path):
     """A WrenchArrow's /wrench messages are its source's values (none where it gives None);
     its arrow starts at the site and points along the force in the world frame."""
-    from iorac_mj.foxglove import Wrench, WrenchArrow
+    from iorac_mj.logs import Wrench, WrenchArrow
 
     def source(sample):
         if sample.index % 20 == 10:  # every other /tf sample: nothing

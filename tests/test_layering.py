@@ -34,7 +34,7 @@ UPPER = ("iorac_mj.sim", "iorac_mj.studies", "experiments")
 NOT_FROM_DYNAMICS = ("iorac_mj.robots", "iorac_mj.control", "iorac_mj.estimation")
 PROBES = ("getattr", "hasattr", "setattr")
 # private members of other libraries' objects the code has to read (protobuf's message
-# class behind a descriptor, iorac_mj/foxglove.py)
+# class behind a descriptor, iorac_mj/logs/recorder.py)
 THIRD_PARTY_PRIVATE = {"_concrete_class"}
 
 

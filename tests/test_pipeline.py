@@ -26,7 +26,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from iorac_mj import cli
 from iorac_mj.errors import ConfigError, SimulationError
-from iorac_mj.foxglove import ReferencePointMarker, SiteMarkers
+from iorac_mj.logs import ReferencePointMarker, SiteMarkers
 from iorac_mj.sim import ArrayRecorder, Recorder, Reference, simulate
 from iorac_mj.studies.base import (
     NOT_RECORDED,

@@ -13,7 +13,7 @@ from _twolink import TWO_LINK_XML, AdaptivePD, TwoLinkPlant, sine_reference, wri
 
 from iorac_mj import render  # noqa: F401  (chooses the headless GL backend)
 from iorac_mj.errors import ConfigError, SimulationError, UserError
-from iorac_mj.foxglove import McapRecorder
+from iorac_mj.logs import McapRecorder
 from iorac_mj.render import OffscreenRenderer, VideoRecorder
 from iorac_mj.replay import main as replay_main
 from iorac_mj.sim import simulate

@@ -14,7 +14,7 @@ from _study_logs import study_logs  # noqa: F401  (fixture)
 from _twolink import AdaptivePD, TwoLinkPlant, sine_reference, write_model
 
 from iorac_mj import render
-from iorac_mj.foxglove import McapRecorder
+from iorac_mj.logs import McapRecorder
 from iorac_mj.render import VideoRecorder
 from iorac_mj.replay import main as replay_main
 from iorac_mj.sim import simulate

@@ -474,7 +474,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
         return config.controllers
 
     def log_setup(self, config: Arm4DConfig, prepared: Reference, case: str) -> LogSetup:
-        from iorac_mj.foxglove import ReferencePointMarker, SiteMarkers
+        from iorac_mj.logs import ReferencePointMarker, SiteMarkers
 
         links = (3, 4) if config.case == "link34" else (4,)
         markers: list[Any] = [SiteMarkers([f"tet{k}_{i}" for i in range(1, 5)], connect=True) for k in links]

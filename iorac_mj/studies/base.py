@@ -97,8 +97,8 @@ class LogSetup:
     """How the pipeline sets up a case's MCAP log and video.
 
     Attributes:
-        markers: :class:`~iorac_mj.foxglove.SiteMarkers` and
-            :class:`~iorac_mj.foxglove.ReferencePointMarker` drawn in the MCAP log.
+        markers: :class:`~iorac_mj.logs.SiteMarkers` and
+            :class:`~iorac_mj.logs.ReferencePointMarker` drawn in the MCAP log.
         model_path: the plant's MJCF file, named in the log for replay.
         log_lines: info lines written into the log's ``/log`` topic before the run.
         camera: the video's camera (``None``: MuJoCo's free camera).
@@ -365,7 +365,7 @@ def case_recorders(
     stem = case_file_stem(case)
     recorders: list[FileRecorder] = []
     if mcap:
-        from iorac_mj.foxglove import McapRecorder
+        from iorac_mj.logs import McapRecorder
 
         log = McapRecorder(
             out.file(f"{stem}.mcap"),

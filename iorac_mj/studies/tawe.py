@@ -441,9 +441,9 @@ def run_one(
 
 
 def interaction_arrow():
-    """The MCAP ``/interaction`` topic and its arrow on the hand (:class:`iorac_mj.foxglove.WrenchArrow`),
+    """The MCAP ``/interaction`` topic and its arrow on the hand (:class:`iorac_mj.logs.WrenchArrow`),
     read from the plant (:meth:`TawePlant.interaction`, cached: no second evaluation)."""
-    from iorac_mj.foxglove import WrenchArrow
+    from iorac_mj.logs import WrenchArrow
 
     return WrenchArrow(
         site="imu2",
@@ -642,7 +642,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
         return ("iorac",)
 
     def log_setup(self, config: TaweConfig, prepared: TawePrepared, case: str) -> LogSetup:
-        from iorac_mj.foxglove import SiteMarkers
+        from iorac_mj.logs import SiteMarkers
 
         return LogSetup(
             markers=[SiteMarkers(list(tawe.TETRAHEDRON_SITES), connect=True), interaction_arrow()],

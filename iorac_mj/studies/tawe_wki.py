@@ -1022,7 +1022,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         return config.cases
 
     def log_setup(self, config: TaweWkiConfig, prepared: WkiPrepared, case: str) -> LogSetup:
-        from iorac_mj.foxglove import SiteMarkers
+        from iorac_mj.logs import SiteMarkers
 
         return LogSetup(
             markers=[SiteMarkers(list(tawe.TETRAHEDRON_SITES), connect=True), interaction_arrow()],

@@ -186,7 +186,7 @@ class WamStudy(Study[WamConfig, WamPrepared]):
         return [f"{c}/{s}" for c in config.controllers for s in config.settings]
 
     def log_setup(self, config: WamConfig, prepared: WamPrepared, case: str) -> LogSetup:
-        from iorac_mj.foxglove import ReferencePointMarker, SiteMarkers
+        from iorac_mj.logs import ReferencePointMarker, SiteMarkers
 
         return LogSetup(
             markers=[SiteMarkers([wam.TOOL_SITE]), ReferencePointMarker(wam.TOOL_SITE)],

@@ -31,14 +31,14 @@ How it is written: the messages are encoded in batches, every ``batch_period`` s
 seconds or sooner when a batch would exceed ``chunk_bytes``, from the run's recorded arrays
 (those of the :class:`iorac_mj.sim.ArrayRecorder` that
 :func:`iorac_mj.interfaces.share_arrays` hands over, else a private one), column by
-column with NumPy (:mod:`iorac_mj.mcap_bulk`); each batch is one MCAP chunk, compressed
+column with NumPy (:mod:`iorac_mj.logs.bulk`); each batch is one MCAP chunk, compressed
 (zstd) and appended by a background thread. Body poses are MuJoCo's kinematics of the
 sampled ``qpos`` on a private ``MjData``.
 
 Library choice: ``mcap`` + ``mcap-protobuf-support`` + ``foxglove-schemas-protobuf`` (not
 foxglove-sdk): they are already dependencies of the project (the reader side, used by
 tests and by :mod:`iorac_mj.replay`, is the same ``mcap`` package); the file's records are
-``mcap.records`` written by :class:`iorac_mj.mcap_bulk.BulkMcapWriter`, which puts nothing
+``mcap.records`` written by :class:`iorac_mj.logs.bulk.BulkMcapWriter`, which puts nothing
 in the file that was not given to it (no wall clock), so with a fixed epoch the same run
 gives a byte-identical file; the custom schemas (``/control``, ``/estimates``) are protobuf
 descriptors built here, so one ``mcap_protobuf.decoder.DecoderFactory`` decodes every
@@ -62,7 +62,7 @@ What a log carries besides its messages:
 * the model actually simulated, as attachments: ``model/model.xml`` (the MJCF of the
   plant's :class:`mujoco.MjSpec`, :meth:`iorac_mj.interfaces.Plant.model_spec`, with full
   precision numbers) and the files it names (``model/meshes/...``), see
-  :mod:`iorac_mj.model_archive`; the metadata's ``model_check`` lists the model arrays
+  :mod:`iorac_mj.logs.model_archive`; the metadata's ``model_check`` lists the model arrays
   that the attached MJCF does not reproduce (empty, or constants a robot sets after
   compiling, e.g. TAWE's constraint weights);
 * the run metadata (record ``iorac_mj.run``): run and model name, body and coordinate
@@ -70,14 +70,10 @@ What a log carries besides its messages:
   anti-aliasing (replay's defaults), package versions (``versions``, JSON).
 """
 
-from __future__ import annotations
-
-import functools
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -85,26 +81,23 @@ import mcap
 import mujoco
 import numpy as np
 from foxglove_schemas_protobuf.ArrowPrimitive_pb2 import ArrowPrimitive
-from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointState_pb2 import JointState
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
-from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.Point3_pb2 import Point3
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
+from google.protobuf import timestamp_pb2
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from iorac_mj import __version__
 from iorac_mj.errors import ConfigError, UserError
-from iorac_mj.mcap_bulk import (
+from iorac_mj.logs.bulk import (
     BulkMcapWriter,
     MessageRecords,
     Rows,
@@ -112,359 +105,43 @@ from iorac_mj.mcap_bulk import (
     message_records_of,
     timestamp_rows,
 )
-from iorac_mj.model_archive import ModelArchive, archive_spec, compile_archive, model_differences
-
-#: 2024-01-01T00:00:00Z in ns: the fixed epoch of simulated time zero.
-DEFAULT_EPOCH_NS = 1_704_067_200 * 1_000_000_000
-#: MCAP metadata record holding the run and model description.
-METADATA_NAME = "iorac_mj.run"
-#: Name of the root frame (MuJoCo's body 0).
-WORLD_FRAME = "world"
-
-TOPIC_TF = "/tf"
-TOPIC_SCENE = "/scene"
-TOPIC_MARKERS = "/markers"
-TOPIC_JOINT_STATES = "/joint_states"
-TOPIC_REFERENCE = "/reference"
-TOPIC_CONTROL = "/control"
-TOPIC_ESTIMATES = "/estimates"
-TOPIC_LOG = "/log"
-
-_G = mujoco.mjtGeom
-_SPHERE, _ELLIPSOID, _BOX, _PLANE = (
-    int(_G.mjGEOM_SPHERE),
-    int(_G.mjGEOM_ELLIPSOID),
-    int(_G.mjGEOM_BOX),
-    int(_G.mjGEOM_PLANE),
+from iorac_mj.logs.metadata import (
+    MODEL_FILES_PREFIX,
+    MODEL_XML_ATTACHMENT,
+    json_default,
+    package_versions,
+    relative_to_project,
 )
-_CYLINDER, _CAPSULE, _MESH = int(_G.mjGEOM_CYLINDER), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_MESH)
-_LOG_LEVELS = {"debug": Log.DEBUG, "info": Log.INFO, "warning": Log.WARNING, "error": Log.ERROR}
-
-
-# ---------------------------------------------------------------------------------------
-# Custom protobuf schemas (/control, /estimates), built from descriptors at import
-# ---------------------------------------------------------------------------------------
-def _build_custom_messages() -> dict[str, type]:
-    F = descriptor_pb2.FieldDescriptorProto
-    fdp = descriptor_pb2.FileDescriptorProto(
-        name="iorac_mj/run_log.proto",
-        package="iorac_mj",
-        syntax="proto3",
-        dependency=["google/protobuf/timestamp.proto"],
-    )
-
-    def add_message(name: str, fields: list[tuple[str, int, int, str | None]]) -> None:
-        msg = fdp.message_type.add(name=name)
-        for fname, ftype, label, type_name in fields:
-            presence = label == maybe
-            f = msg.field.add(
-                name=fname, number=len(msg.field) + 1, type=ftype, label=label if not presence else one
-            )
-            if type_name:
-                f.type_name = type_name
-            if presence:  # proto3 'optional': a synthetic one-field oneof
-                f.proto3_optional = True
-                f.oneof_index = len(msg.oneof_decl)
-                msg.oneof_decl.add(name=f"_{fname}")
-
-    one, many, maybe = F.LABEL_OPTIONAL, F.LABEL_REPEATED, -1
-    ts = ".google.protobuf.Timestamp"
-    # proto3 fields; a value that may be undefined is 'optional' (explicit presence, as in
-    # Foxglove's own schemas) and left out where undefined, never NaN.
-    add_message("NamedValue", [("name", F.TYPE_STRING, one, None), ("value", F.TYPE_DOUBLE, one, None)])
-    add_message(
-        "ControlState",
-        [
-            ("timestamp", F.TYPE_MESSAGE, one, ts),
-            ("joint_names", F.TYPE_STRING, many, None),
-            ("tracking_error", F.TYPE_DOUBLE, many, None),  # q - r [rad]
-            ("feedback_torque", F.TYPE_DOUBLE, many, None),  # feedback part of the input
-            ("input", F.TYPE_DOUBLE, many, None),  # controller input held over the tick
-            ("disturbance", F.TYPE_DOUBLE, many, None),  # added to the input by the run
-            ("lyapunov", F.TYPE_DOUBLE, maybe, None),  # extras["lyapunov"]; absent: undefined
-            ("diagnostics", F.TYPE_MESSAGE, many, ".iorac_mj.NamedValue"),  # other extras
-        ],
-    )
-    add_message(
-        "ParameterEstimate",
-        [
-            ("name", F.TYPE_STRING, one, None),
-            ("estimate", F.TYPE_DOUBLE, one, None),
-            ("true_value", F.TYPE_DOUBLE, maybe, None),  # absent: unknown
-        ],
-    )
-    add_message(
-        "ParameterEstimates",
-        [
-            ("timestamp", F.TYPE_MESSAGE, one, ts),
-            ("parameters", F.TYPE_MESSAGE, many, ".iorac_mj.ParameterEstimate"),
-        ],
-    )
-    pool = descriptor_pool.DescriptorPool()
-    ts_file = descriptor_pb2.FileDescriptorProto()
-    timestamp_pb2.DESCRIPTOR.CopyToProto(ts_file)
-    pool.Add(ts_file)
-    pool.Add(fdp)
-    # /interaction (WrenchArrow) in a file of its own, so that the schemas above (and the
-    # logs of runs without a WrenchArrow) stay byte-identical: force [N] on the body and
-    # moment [N m] about the site's origin, both in the site's frame (frame_id = the site)
-    wrench_file = descriptor_pb2.FileDescriptorProto(
-        name="iorac_mj/wrench.proto",
-        package="iorac_mj",
-        syntax="proto3",
-        dependency=["google/protobuf/timestamp.proto"],
-    )
-    msg = wrench_file.message_type.add(name="Wrench")
-    fields = [("timestamp", F.TYPE_MESSAGE, ts), ("frame_id", F.TYPE_STRING, None)]
-    fields += [(f"{q}_{c}", F.TYPE_DOUBLE, None) for q in ("force", "moment") for c in "xyz"]
-    for fname, ftype, type_name in fields:
-        f = msg.field.add(name=fname, number=len(msg.field) + 1, type=ftype, label=one)
-        if type_name:
-            f.type_name = type_name
-    pool.Add(wrench_file)
-    return {
-        name: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"iorac_mj.{name}"))
-        for name in ("NamedValue", "ControlState", "ParameterEstimate", "ParameterEstimates", "Wrench")
-    }
-
-
-_CUSTOM = _build_custom_messages()
-ControlState = _CUSTOM["ControlState"]
-ParameterEstimates = _CUSTOM["ParameterEstimates"]
-ParameterEstimate = _CUSTOM["ParameterEstimate"]
-NamedValue = _CUSTOM["NamedValue"]
-Wrench = _CUSTOM["Wrench"]
-_CustomTimestamp = ControlState.DESCRIPTOR.fields_by_name["timestamp"].message_type._concrete_class
-
-
-# ---------------------------------------------------------------------------------------
-# Markers
-# ---------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class SiteMarkers:
-    """Spheres at named MuJoCo sites (fixed in their bodies, so sent with ``/scene``), e.g.
-    the load-tetrahedron vertices.
-
-    Attributes:
-        sites: site names of the plant's model.
-        radius: sphere radius [m].
-        rgba: colour, components in [0, 1].
-        connect: also draw every edge between the sites (all must be on one body).
-    """
-
-    sites: Sequence[str]
-    radius: float = 0.008
-    rgba: tuple[float, float, float, float] = (1.0, 0.55, 0.0, 1.0)
-    connect: bool = False
-
-
-@dataclass(frozen=True)
-class ReferencePointMarker:
-    """A sphere where ``site`` would be if the joints followed the reference (``/markers``).
-
-    Attributes:
-        site: site name of the plant's model (e.g. the end point).
-        to_qpos: map from reference coordinates ``r`` to MuJoCo ``qpos``; identity when
-            omitted (then ``len(r)`` must equal ``model.nq``).
-        radius: sphere radius [m].
-        rgba: colour.
-    """
-
-    site: str
-    to_qpos: Callable[[np.ndarray], np.ndarray] | None = None
-    radius: float = 0.012
-    rgba: tuple[float, float, float, float] = (0.1, 0.8, 0.2, 0.8)
-
-
-@dataclass(frozen=True)
-class WrenchArrow:
-    """A wrench at a site, logged on ``topic`` (:data:`Wrench` message: force and moment in
-    the site's frame) and drawn as an arrow of the force at the site on ``topic + "/arrow"``
-    (world frame), every ``/tf`` tick, e.g. TAWE's interaction wrench on the hand.
-
-    Attributes:
-        site: site name of the plant's model; the wrench is in its frame.
-        source: ``sample -> (6,)`` force [N], moment [N m] in the site's frame, or None
-            (nothing written for that sample).
-        topic: the wrench's topic.
-        metres_per_newton: arrow length per newton [m/N].
-        rgba: arrow colour.
-    """
-
-    site: str
-    source: Callable[[Any], np.ndarray | None]
-    topic: str = "/interaction"
-    metres_per_newton: float = 0.02
-    rgba: tuple[float, float, float, float] = (0.9, 0.1, 0.6, 1.0)
-
-
-# ---------------------------------------------------------------------------------------
-# Model -> Foxglove scene
-# ---------------------------------------------------------------------------------------
-def body_frame_names(model: mujoco.MjModel) -> list[str]:
-    """Frame name of every body (body 0 is ``world``); unnamed bodies get ``body<id>``."""
-    names = []
-    for b in range(model.nbody):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
-        names.append(WORLD_FRAME if b == 0 else (name or f"body{b}"))
-    return names
-
-
-def model_name(model: mujoco.MjModel) -> str:
-    """The model's ``<mujoco model="...">`` name."""
-    raw = bytes(model.names)
-    return raw[: raw.index(b"\0")].decode()
-
-
-def geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
-    """The colour MuJoCo renders a geom with: its material's rgba unless the geom sets a
-    non-default rgba of its own (same rule as MuJoCo's visualizer)."""
-    rgba = model.geom_rgba[geom]
-    mat = model.geom_matid[geom]
-    if mat >= 0 and np.allclose(rgba, (0.5, 0.5, 0.5, 1.0)):
-        return model.mat_rgba[mat].copy()
-    return rgba.copy()
-
-
-def _pose(pos: Sequence[float], quat_wxyz: Sequence[float]) -> Pose:
-    w, x, y, z = (float(v) for v in quat_wxyz)
-    px, py, pz = (float(v) for v in pos)
-    return Pose(position=Vector3(x=px, y=py, z=pz), orientation=Quaternion(x=x, y=y, z=z, w=w))
-
-
-def _color(rgba: Sequence[float]) -> Color:
-    r, g, b, a = (float(v) for v in rgba)
-    return Color(r=r, g=g, b=b, a=a)
-
-
-def _offset_along_z(pos: np.ndarray, quat: np.ndarray, dz: float) -> np.ndarray:
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, quat)
-    return pos + mat.reshape(3, 3)[:, 2] * dz
-
-
-def add_geom(entity: SceneEntity, model: mujoco.MjModel, geom: int, plane_half_extent: float = 1.0) -> bool:
-    """Append the Foxglove primitive(s) of one geom, in its pose in the body frame.
-
-    Returns False for geom types without a Foxglove counterpart (height fields, SDFs).
-    """
-    gtype = int(model.geom_type[geom])
-    size = model.geom_size[geom]
-    pos, quat = model.geom_pos[geom], model.geom_quat[geom]
-    color = _color(geom_rgba(model, geom))
-    pose = _pose(pos, quat)
-    if gtype == _SPHERE:
-        d = 2 * float(size[0])
-        entity.spheres.add(pose=pose, size=Vector3(x=d, y=d, z=d), color=color)
-    elif gtype == _ELLIPSOID:
-        sx, sy, sz = (2 * float(s) for s in size)
-        entity.spheres.add(pose=pose, size=Vector3(x=sx, y=sy, z=sz), color=color)
-    elif gtype == _BOX:
-        sx, sy, sz = (2 * float(s) for s in size)
-        entity.cubes.add(pose=pose, size=Vector3(x=sx, y=sy, z=sz), color=color)
-    elif gtype == _PLANE:
-        # MuJoCo draws a zero-size plane as infinite; show a finite patch of it
-        hx = float(size[0]) or plane_half_extent
-        hy = float(size[1]) or plane_half_extent
-        entity.cubes.add(pose=pose, size=Vector3(x=2 * hx, y=2 * hy, z=1e-3), color=color)
-    elif gtype in (_CYLINDER, _CAPSULE):
-        r, half = float(size[0]), float(size[1])  # axis: the geom's local z
-        entity.cylinders.add(
-            pose=pose,
-            size=Vector3(x=2 * r, y=2 * r, z=2 * half),
-            bottom_scale=1.0,
-            top_scale=1.0,
-            color=color,
-        )
-        if gtype == _CAPSULE:  # Foxglove has no capsule: cylinder + two caps
-            for sign in (-1.0, 1.0):
-                cap = _offset_along_z(pos, quat, sign * half)
-                entity.spheres.add(
-                    pose=_pose(cap, quat), size=Vector3(x=2 * r, y=2 * r, z=2 * r), color=color
-                )
-    elif gtype == _MESH:
-        mesh = model.geom_dataid[geom]
-        v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-        f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
-        verts = model.mesh_vert[v0 : v0 + nv].tolist()
-        faces = model.mesh_face[f0 : f0 + nf].ravel().tolist()
-        tri = entity.triangles.add(pose=pose, color=color)
-        tri.points.extend(Point3(x=x, y=y, z=z) for x, y, z in verts)
-        tri.indices.extend(faces)
-    else:
-        return False
-    return True
-
-
-def build_scene_entities(
-    model: mujoco.MjModel,
-    geom_groups: Sequence[int] = (0, 1, 2),
-    site_markers: Sequence[SiteMarkers] = (),
-    plane_half_extent: float = 1.0,
-) -> tuple[list[SceneEntity], list[str]]:
-    """One frame-locked entity per body (``id = frame_id = body frame name``) holding the
-    visual geoms (group in ``geom_groups``, alpha > 0) and the site markers of that body.
-
-    Returns:
-        the entities (bodies without anything visible are left out) and warnings.
-    """
-    frames = body_frame_names(model)
-    entities: dict[int, SceneEntity] = {}
-    warnings: list[str] = []
-
-    def entity_of(body: int) -> SceneEntity:
-        ent = entities.get(body)
-        if ent is None:
-            ent = SceneEntity(frame_id=frames[body], id=frames[body], frame_locked=True)
-            entities[body] = ent
-        return ent
-
-    groups = set(int(g) for g in geom_groups)
-    for g in range(model.ngeom):
-        if int(model.geom_group[g]) not in groups or geom_rgba(model, g)[3] <= 0:
-            continue
-        body = int(model.geom_bodyid[g])
-        if not add_geom(entity_of(body), model, g, plane_half_extent):
-            gname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
-            warnings.append(
-                f"geom '{gname}' of type {mujoco.mjtGeom(model.geom_type[g]).name} is not "
-                "drawn in the Foxglove scene"
-            )
-    for markers in site_markers:
-        ids = [_name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, s, "site") for s in markers.sites]
-        bodies = {int(model.site_bodyid[i]) for i in ids}
-        if markers.connect and len(bodies) > 1:
-            raise ConfigError(
-                f"SiteMarkers(connect=True): sites {list(markers.sites)} are on several bodies; "
-                "edges can only join sites of one body"
-            )
-        d = 2 * float(markers.radius)
-        for i in ids:
-            entity_of(int(model.site_bodyid[i])).spheres.add(
-                pose=_pose(model.site_pos[i], (1, 0, 0, 0)),
-                size=Vector3(x=d, y=d, z=d),
-                color=_color(markers.rgba),
-            )
-        if markers.connect and len(ids) > 1:
-            pts = [Point3(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in model.site_pos[ids]]
-            pairs = [(a, b) for a in range(len(ids)) for b in range(a + 1, len(ids))]
-            entity_of(bodies.pop()).lines.add(
-                type=LinePrimitive.LINE_LIST,
-                pose=_pose((0, 0, 0), (1, 0, 0, 0)),
-                thickness=0.002,
-                scale_invariant=False,
-                points=pts,
-                indices=[i for pair in pairs for i in pair],
-                color=_color(markers.rgba),
-            )
-    return [entities[b] for b in sorted(entities)], warnings
-
-
-def _name_to_id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str, what: str) -> int:
-    i = mujoco.mj_name2id(model, obj, name)
-    if i < 0:
-        raise ConfigError(f"the model '{model_name(model)}' has no {what} named '{name}'")
-    return i
+from iorac_mj.logs.model_archive import ModelArchive, archive_spec, compile_archive, model_differences
+from iorac_mj.logs.scene import (
+    ReferencePointMarker,
+    SiteMarkers,
+    WrenchArrow,
+    body_frame_names,
+    build_scene_entities,
+    color_message,
+    model_name,
+    named_id,
+)
+from iorac_mj.logs.schemas import (
+    DEFAULT_EPOCH_NS,
+    LOG_LEVELS,
+    METADATA_NAME,
+    TOPIC_CONTROL,
+    TOPIC_ESTIMATES,
+    TOPIC_JOINT_STATES,
+    TOPIC_LOG,
+    TOPIC_MARKERS,
+    TOPIC_REFERENCE,
+    TOPIC_SCENE,
+    TOPIC_TF,
+    WORLD_FRAME,
+    ControlState,
+    NamedValue,
+    ParameterEstimate,
+    ParameterEstimates,
+    Wrench,
+)
 
 
 # ---------------------------------------------------------------------------------------
@@ -476,52 +153,8 @@ def _every(rate_hz: float, timestep: float, what: str) -> int:
     return max(1, int(round(1.0 / (rate_hz * timestep))))
 
 
-def _json_default(obj: Any) -> Any:
-    """JSON for run options; never a memory address (the file must be reproducible)."""
-    import dataclasses
-    import re
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-    if isinstance(obj, (set, frozenset)):
-        return sorted(obj, key=str)
-    return re.sub(r" at 0x[0-9a-fA-F]+", "", str(obj))
-
-
-def _relative_to_project(path: Path) -> str:
-    from iorac_mj.paths import project_relative
-
-    return project_relative(path)
-
-
-@functools.cache
-def _versions() -> tuple[tuple[str, str], ...]:
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = [("python", platform.python_version()), ("iorac_mj", __version__)]
-    for dist in ("mujoco", "numpy", "numba", "filterpy", "mcap", "protobuf", "zstandard"):
-        try:
-            out.append((dist, version(dist)))
-        except PackageNotFoundError:
-            out.append((dist, ""))
-    return tuple(out)
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that shape a run's numbers and its log."""
-    return dict(_versions())
-
-
 # Order of the /log lines of one sample: those written before the sample, then those after.
 _LOG_BEFORE, _LOG_AFTER = 0, 8
-#: attachment names of a log's model: the MJCF and, under this folder, its files
-MODEL_XML_ATTACHMENT = "model/model.xml"
-MODEL_FILES_PREFIX = "model/"
 
 
 class _Batch:
@@ -691,19 +324,19 @@ class McapRecorder:
     def log(self, message: str, level: str = "warning") -> None:
         """Write a ``/log`` message at the current simulated time (e.g. an experiment's
         warning). ``level``: debug, info, warning or error."""
-        if level not in _LOG_LEVELS:
-            raise ConfigError(f"log level must be one of {sorted(_LOG_LEVELS)}, got {level!r}")
+        if level not in LOG_LEVELS:
+            raise ConfigError(f"log level must be one of {sorted(LOG_LEVELS)}, got {level!r}")
         if self._writer is None:
-            self._pending_logs.append((_LOG_LEVELS[level], message))
+            self._pending_logs.append((LOG_LEVELS[level], message))
         else:
-            self._queue_log(max(self._seen, 0), _LOG_AFTER, _LOG_LEVELS[level], message)
+            self._queue_log(max(self._seen, 0), _LOG_AFTER, LOG_LEVELS[level], message)
 
     def validate(self, model: mujoco.MjModel) -> None:
         """Check the markers against a model before a run (raises ConfigError)."""
         build_scene_entities(model, self.geom_groups, [m for m in self.markers if isinstance(m, SiteMarkers)])
         for mk in self.markers:
             if isinstance(mk, (ReferencePointMarker, WrenchArrow)):
-                _name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
+                named_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
 
     def outputs(self) -> list[Path]:
         """The log and, once written, its layout."""
@@ -754,10 +387,10 @@ class McapRecorder:
             )
         self._ref_markers = []
         for mk in ref_markers:
-            sid = _name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
+            sid = named_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site")
             self._ref_markers.append((mk, sid))
         self._wrench_arrows = [
-            (mk, _name_to_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site"))
+            (mk, named_id(model, mujoco.mjtObj.mjOBJ_SITE, mk.site, "site"))
             for mk in self.markers
             if isinstance(mk, WrenchArrow)
         ]
@@ -787,7 +420,7 @@ class McapRecorder:
                 0,
                 _LOG_BEFORE,
                 Log.INFO,
-                "options: " + json.dumps(info.options, sort_keys=True, default=_json_default),
+                "options: " + json.dumps(info.options, sort_keys=True, default=json_default),
             )
             for level, text in model_lines:
                 self._queue_log(0, _LOG_BEFORE, level, text)
@@ -847,7 +480,7 @@ class McapRecorder:
         where = "the plant's spec"
         if spec is None and self.model_path is not None:
             spec = mujoco.MjSpec.from_file(str(self.model_path))
-            where = f"{_relative_to_project(Path(self.model_path))}"
+            where = f"{relative_to_project(Path(self.model_path))}"
         if spec is None:
             return None, [
                 (Log.WARNING, "no model attached: the plant gave no spec and no model_path was given")
@@ -877,12 +510,12 @@ class McapRecorder:
         w = BulkMcapWriter(self._file, compression=self._compression)
         w.start(profile="", library=f"iorac_mj {__version__} (mcap {mcap.__version__})")
         self._writer = w
-        options = json.dumps(info.options, sort_keys=True, default=_json_default)
+        options = json.dumps(info.options, sort_keys=True, default=json_default)
         seed = info.options.get("seed") if isinstance(info.options, dict) else None
         meta = {
             "run_name": str(info.name),
             "model_name": model_name(model),
-            "model_path": "" if self.model_path is None else _relative_to_project(Path(self.model_path)),
+            "model_path": "" if self.model_path is None else relative_to_project(Path(self.model_path)),
             "model_attachment": MODEL_XML_ATTACHMENT if archive is not None else "",
             "model_check": self._model_check,
             "body_names": json.dumps(self._frames),
@@ -895,7 +528,7 @@ class McapRecorder:
             "epoch_ns": str(self.epoch_ns),
             "tf_period_steps": str(self._tf_every),
             "options": options,
-            "seed": "" if seed is None else json.dumps(seed, default=_json_default),
+            "seed": "" if seed is None else json.dumps(seed, default=json_default),
             "camera": self.camera or "",
             "multisampling": "" if self.multisampling is None else str(int(self.multisampling)),
             "versions": json.dumps(package_versions(), sort_keys=True),
@@ -1244,7 +877,9 @@ class McapRecorder:
             pose.constant_message(_num(Pose, "orientation"), Quaternion(w=1.0).SerializeToString())
             sphere.message(_num(SpherePrimitive, "pose"), pose)
             sphere.constant_message(_num(SpherePrimitive, "size"), Vector3(x=d, y=d, z=d).SerializeToString())
-            sphere.constant_message(_num(SpherePrimitive, "color"), _color(mk.rgba).SerializeToString())
+            sphere.constant_message(
+                _num(SpherePrimitive, "color"), color_message(mk.rgba).SerializeToString()
+            )
             ent = Rows(n)
             ent.timestamp(_num(F, "timestamp"), t_ns)
             ent.string(_num(F, "frame_id"), WORLD_FRAME)
@@ -1298,7 +933,7 @@ class McapRecorder:
         arrow.double(_num(A, "shaft_diameter"), np.full(n, 0.004))
         arrow.double(_num(A, "head_length"), 0.25 * length)
         arrow.double(_num(A, "head_diameter"), np.full(n, 0.01))
-        arrow.constant_message(_num(A, "color"), _color(mk.rgba).SerializeToString())
+        arrow.constant_message(_num(A, "color"), color_message(mk.rgba).SerializeToString())
         ent = Rows(n)
         ent.timestamp(_num(SceneEntity, "timestamp"), t_ns)
         ent.string(_num(SceneEntity, "frame_id"), WORLD_FRAME)
