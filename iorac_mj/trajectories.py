@@ -52,19 +52,26 @@ class HarmonicSignal:
 
     def evaluate(self, t: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """Value (derivative 0), rate (1) or acceleration (2) at times ``t`` -> (len(t), n)."""
+        if derivative not in (0, 1, 2):
+            raise ValueError("derivative must be 0, 1 or 2")
+        return self.evaluate_all(t, derivative + 1)[derivative]
+
+    def evaluate_all(self, t: np.ndarray | float, count: int = 3) -> tuple[np.ndarray, ...]:
+        """The value, rate and acceleration (the first ``count`` of them) at times ``t``,
+        each (len(t), n), from one evaluation of the sines and cosines (the same numbers
+        as :meth:`evaluate` of each derivative)."""
         t = np.atleast_1d(np.asarray(t, float))
         w = 2.0 * math.pi * np.asarray(self.frequencies, float)
         phase = np.outer(t, w)
         s, c = np.sin(phase), np.cos(phase)
         a, b = self.sin_amplitudes, self.cos_amplitudes
-        if derivative == 0:
-            return s @ a.T + c @ b.T
-        if derivative == 1:
-            return (c * w) @ a.T - (s * w) @ b.T
-        if derivative == 2:
+        out = [s @ a.T + c @ b.T]
+        if count > 1:
+            out.append((c * w) @ a.T - (s * w) @ b.T)
+        if count > 2:
             w2 = w * w
-            return -(s * w2) @ a.T - (c * w2) @ b.T
-        raise ValueError("derivative must be 0, 1 or 2")
+            out.append(-(s * w2) @ a.T - (c * w2) @ b.T)
+        return tuple(out)
 
 
 def random_harmonic(
@@ -90,9 +97,10 @@ def harmonic_reference(
     n = signal.dim
     scale = np.ones(n) if scale is None else np.asarray(scale, float)
     offset = np.zeros(n) if offset is None else np.asarray(offset, float)
-    r = signal.evaluate(t, 0) * scale + offset
-    rd = signal.evaluate(t, 1) * scale
-    rdd = signal.evaluate(t, 2) * scale
+    y, yd, ydd = signal.evaluate_all(t)
+    r = y * scale + offset
+    rd = yd * scale
+    rdd = ydd * scale
     return Reference(np.asarray(t, float), r, rd, rdd, disturbance)
 
 

@@ -389,3 +389,23 @@ def test_a_stopped_or_failing_run_finishes_its_recorders_once():
     assert not ok and "u[0]" in reason and "t = 0.05" in reason  # the third tick, sample 5
     failing.close()
     assert rec.finished == (ok, reason)
+
+
+def test_harmonic_signal_all_derivatives_at_once_equal_each_alone():
+    """``evaluate_all`` (one sin/cos evaluation for r, ṙ, r̈) gives the same numbers, to the
+    bit, as ``evaluate`` of each derivative, and ṙ is the derivative of r (central
+    difference)."""
+    from iorac_mj.trajectories import random_harmonic
+
+    signal = random_harmonic(np.random.default_rng(3), 4, 0.4, np.linspace(0.2, 0.4, 10))
+    t = np.arange(2001) * 0.002
+    y, yd, ydd = signal.evaluate_all(t)
+    for k, value in enumerate((y, yd, ydd)):
+        np.testing.assert_array_equal(value, signal.evaluate(t, k))
+    h = 1e-5
+    np.testing.assert_allclose((signal.evaluate(t + h) - signal.evaluate(t - h)) / (2 * h), yd, atol=1e-8)
+    np.testing.assert_allclose(
+        (signal.evaluate(t + h, 1) - signal.evaluate(t - h, 1)) / (2 * h), ydd, atol=1e-8
+    )
+    with pytest.raises(ValueError, match="derivative"):
+        signal.evaluate(t, 3)
