@@ -3,6 +3,10 @@
 * :func:`flatten_metrics`: a metrics.json document as ``{path: number}`` (``a.b[2]``);
 * :func:`mean_ci`: mean and the half-width of the 95 % confidence interval of the mean
   (Student t with n − 1 degrees of freedom);
+* :func:`failure_rate`: the share of failed runs with its Wilson score interval;
+* :func:`paired_difference`: the mean difference of two controllers over the seeds both
+  completed, with its t interval and the paired t test's p value;
+* :func:`median_iqr`: median and interquartile range (heavy-tailed scores);
 * :func:`format_value`, :func:`markdown_table`: the Markdown summaries;
 * :func:`json_safe`: NaN and infinities as ``null`` (strict JSON).
 """
@@ -15,7 +19,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["flatten_metrics", "format_estimate", "format_value", "json_safe", "markdown_table", "mean_ci"]
+__all__ = [
+    "failure_rate",
+    "flatten_metrics",
+    "format_estimate",
+    "format_value",
+    "json_safe",
+    "markdown_table",
+    "mean_ci",
+    "median_iqr",
+    "paired_difference",
+]
 
 #: confidence level of every interval the project reports
 CONFIDENCE = 0.95
@@ -62,6 +76,59 @@ def mean_ci(values: Sequence[float] | np.ndarray) -> dict[str, float]:
     std = float(np.std(x, ddof=1))
     half = float(student_t.ppf(0.5 + CONFIDENCE / 2, n - 1) * std / math.sqrt(n))
     return {"n": n, "mean": mean, "std": std, "ci95": half}
+
+
+def failure_rate(failed: int, runs: int) -> dict[str, float | int]:
+    """``{"n_failed", "n_runs", "rate", "low", "high"}``: the share of failed runs and its
+    95 % Wilson score interval (scipy's ``binomtest(...).proportion_ci(method="wilson")``;
+    it stays inside [0, 1] and is not empty at 0 or n failures, unlike the normal
+    approximation). No runs: NaN rate and interval."""
+    from scipy.stats import binomtest
+
+    failed, runs = int(failed), int(runs)
+    if not 0 <= failed <= runs:
+        raise ValueError(f"failure_rate: {failed} failed of {runs} runs")
+    if runs == 0:
+        return {"n_failed": 0, "n_runs": 0, "rate": math.nan, "low": math.nan, "high": math.nan}
+    ci = binomtest(failed, runs).proportion_ci(confidence_level=CONFIDENCE, method="wilson")
+    return {
+        "n_failed": failed,
+        "n_runs": runs,
+        "rate": failed / runs,
+        "low": float(ci.low),
+        "high": float(ci.high),
+    }
+
+
+def paired_difference(values: Mapping[int, float], reference: Mapping[int, float]) -> dict[str, float]:
+    """``values − reference`` over the seeds where both are finite (runs that share a seed
+    share its reference, disturbance and plant): ``{"n", "mean", "ci95", "p"}``, the
+    mean paired difference, the half-width of its 95 % t interval and the two-sided p
+    value of the paired t test (scipy's ``ttest_rel``); NaN where fewer than two pairs or
+    no spread."""
+    from scipy.stats import ttest_rel
+
+    seeds = sorted(s for s in values if s in reference)
+    pairs = [(float(values[s]), float(reference[s])) for s in seeds]
+    pairs = [(a, b) for a, b in pairs if math.isfinite(a) and math.isfinite(b)]
+    diff = np.array([a - b for a, b in pairs])
+    est = mean_ci(diff)
+    p = math.nan
+    if len(pairs) >= 2 and np.std(diff) > 0:
+        a, b = np.array(pairs).T
+        p = float(ttest_rel(a, b).pvalue)
+    return {"n": est["n"], "mean": est["mean"], "ci95": est["ci95"], "p": p}
+
+
+def median_iqr(values: Sequence[float] | np.ndarray) -> dict[str, float]:
+    """``{"median", "q1", "q3"}`` of the finite ``values`` (NumPy's linear quantiles); NaN
+    for none."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return {"median": math.nan, "q1": math.nan, "q3": math.nan}
+    q1, median, q3 = np.quantile(x, [0.25, 0.5, 0.75])
+    return {"median": float(median), "q1": float(q1), "q3": float(q3)}
 
 
 def format_value(value: float | None, digits: int = 3) -> str:
