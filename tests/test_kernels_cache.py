@@ -95,14 +95,22 @@ def run_experiment(name: str, out: Path, cache: Path, *args: str) -> subprocess.
     )
 
 
+#: every cold case compiles all the kernels its experiment uses (~1 min each here): one
+#: runs by default, the others with IORAC_MJ_SLOW=1
+SLOW = pytest.mark.skipif(
+    os.environ.get("IORAC_MJ_SLOW") != "1", reason="another cold compile (~1 min); set IORAC_MJ_SLOW=1"
+)
+
+
 @pytest.mark.parametrize(
     "name, args",
     [
         ("arm4d_link34", ("--duration", "0.4")),
-        ("arm4d_disturbance", ("--duration", "0.2", "--controllers", "smc")),
-        (
+        pytest.param("arm4d_disturbance", ("--duration", "0.2", "--controllers", "smc"), marks=SLOW),
+        pytest.param(
             "wam_joint_control",
             ("--duration", "3", "--controllers", "computed_torque", "--settings", "noisy", "--no-figures"),
+            marks=SLOW,
         ),
     ],
 )
