@@ -3,6 +3,12 @@
     python -m iorac_mj.replay LOG.mcap --video OUT.mp4 [--width 640 --height 480 --fps 30]
                               [--camera NAME] [--model MODEL.xml] [--shadows] [--reflections]
                               [--multisampling N] [--no-progress]
+    python -m iorac_mj.replay LOG.mcap --rerun OUT.rrd [--model MODEL.xml]
+    python -m iorac_mj.replay LOG.mcap --rerun-spawn [--model MODEL.xml]
+
+``--rerun`` writes a Rerun recording of the log instead of a video, ``--rerun-spawn``
+opens it in the Rerun viewer (:mod:`iorac_mj.rerun_export`; needs the ``rerun`` extra);
+exactly one of ``--video``, ``--rerun`` and ``--rerun-spawn`` is given.
 
 How the poses are applied: the log's ``/tf`` holds world poses of every body. Rather than
 writing body poses into ``MjData`` behind MuJoCo's back (geoms, sites, cameras, lights and
@@ -333,7 +339,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Render an MP4 of a run from its MCAP log (poses from /tf applied to the log's model).",
     )
     parser.add_argument("log", help="MCAP log written by an experiment (<out>/<controller>.mcap)")
-    parser.add_argument("--video", required=True, help="output MP4 file")
+    output = parser.add_mutually_exclusive_group(required=True)
+    output.add_argument("--video", default=None, help="output MP4 file")
+    output.add_argument(
+        "--rerun", default=None, help="output Rerun recording (.rrd) instead of a video (the 'rerun' extra)"
+    )
+    output.add_argument(
+        "--rerun-spawn",
+        action="store_true",
+        help="open the run in the Rerun viewer instead (the 'rerun' extra)",
+    )
     parser.add_argument("--width", type=int, default=640, help="frame width [px], even (default 640)")
     parser.add_argument("--height", type=int, default=480, help="frame height [px], even (default 480)")
     parser.add_argument("--fps", type=float, default=30.0, help="frames per simulated second (default 30)")
@@ -359,6 +374,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="largest accepted pose error when fitting the model to the log [m, rad]",
     )
     args = parser.parse_args(argv)
+    if args.video is None:
+        from iorac_mj.rerun_export import export_rerun
+
+        try:
+            counts = export_rerun(args.log, args.rerun, spawn=args.rerun_spawn, model=args.model)
+        except UserError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        where = f"wrote {args.rerun}" if args.rerun else "sent to the Rerun viewer"
+        print(
+            f"{where} ({counts['tf_samples']} pose samples of {counts['bodies']} bodies, {counts['series']} series)"
+        )
+        return 0
     try:
         n = replay_video(
             args.log,

@@ -144,12 +144,16 @@ class RunSeries:
     diagnostics: list[str] = field(default_factory=list)
     estimates: dict[str, tuple[Series, Series | None]] = field(default_factory=dict)
     wrenches: dict[str, tuple[Series, Series, str]] = field(default_factory=dict)
-    arrows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, ...]]] = field(default_factory=dict)
+    arrows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, ...]]] = field(
+        default_factory=dict
+    )
     reference_points: dict[str, tuple[np.ndarray, np.ndarray, float, tuple[float, ...]]] = field(
         default_factory=dict
     )
     logs: tuple[list[int], list[str], list[str]] = field(default_factory=lambda: ([], [], []))
-    scene_markers: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    scene_markers: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=dict
+    )
 
 
 def _quat_rotate_x(quat_xyzw: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -225,7 +229,9 @@ def read_run_series(path: str | os.PathLike, model: mujoco.MjModel) -> RunSeries
                 or t == TOPIC_MARKERS
                 or (t.endswith("/arrow") and schemas.get(t[: -len("/arrow")]) == "iorac_mj.Wrench")
             ]
-            for _, channel, message, decoded in reader.iter_decoded_messages(topics=wanted, log_time_order=True):
+            for _, channel, message, decoded in reader.iter_decoded_messages(
+                topics=wanted, log_time_order=True
+            ):
                 raw.setdefault(channel.topic, []).append((message.log_time, decoded))
             if TOPIC_SCENE in schemas:
                 for _, _, _, decoded in reader.iter_decoded_messages(topics=[TOPIC_SCENE]):
@@ -282,7 +288,9 @@ def read_run_series(path: str | os.PathLike, model: mujoco.MjModel) -> RunSeries
         for i, p in enumerate(msgs[0][1].parameters):
             true = None
             if p.HasField("true_value"):
-                true = Series(t, np.array([[m.parameters[i].true_value] for _, m in msgs]), [f"{p.name} true"])
+                true = Series(
+                    t, np.array([[m.parameters[i].true_value] for _, m in msgs]), [f"{p.name} true"]
+                )
             out.estimates[p.name] = (Series(t, est[:, i : i + 1], [p.name]), true)
     for topic, msgs in raw.items():
         if schemas.get(topic) == "iorac_mj.Wrench":
@@ -300,7 +308,10 @@ def read_run_series(path: str | os.PathLike, model: mujoco.MjModel) -> RunSeries
                 continue
             origins = np.array([(a.pose.position.x, a.pose.position.y, a.pose.position.z) for _, a in arrows])
             quats = np.array(
-                [(a.pose.orientation.x, a.pose.orientation.y, a.pose.orientation.z, a.pose.orientation.w) for _, a in arrows]
+                [
+                    (a.pose.orientation.x, a.pose.orientation.y, a.pose.orientation.z, a.pose.orientation.w)
+                    for _, a in arrows
+                ]
             )
             length = np.array([a.shaft_length + a.head_length for _, a in arrows])
             c = arrows[0][1].color
@@ -317,7 +328,9 @@ def read_run_series(path: str | os.PathLike, model: mujoco.MjModel) -> RunSeries
             for ent in m.entities:
                 if ent.spheres:
                     s = ent.spheres[0]
-                    points.setdefault(ent.id, []).append((t, (s.pose.position.x, s.pose.position.y, s.pose.position.z)))
+                    points.setdefault(ent.id, []).append(
+                        (t, (s.pose.position.x, s.pose.position.y, s.pose.position.z))
+                    )
                     style[ent.id] = (0.5 * s.size.x, (s.color.r, s.color.g, s.color.b, s.color.a))
         for mid, rows in points.items():
             out.reference_points[mid] = (
@@ -367,12 +380,16 @@ def geom_archetype(rr: Any, model: mujoco.MjModel, geom: int, plane_half_extent:
         return rr.Boxes3D(half_sizes=[size[:3]], colors=color, fill_mode="solid")
     if gtype == _G.mjGEOM_PLANE:  # MuJoCo draws a zero-size plane as infinite: a finite patch
         hx, hy = float(size[0]) or plane_half_extent, float(size[1]) or plane_half_extent
-        return rr.Boxes3D(half_sizes=[[hx, hy, 5e-4]], centers=[[0, 0, -5e-4]], colors=color, fill_mode="solid")
+        return rr.Boxes3D(
+            half_sizes=[[hx, hy, 5e-4]], centers=[[0, 0, -5e-4]], colors=color, fill_mode="solid"
+        )
     if gtype == _G.mjGEOM_CAPSULE:  # Rerun's capsule runs from z = 0 to z = length
         r, half = float(size[0]), float(size[1])
         return rr.Capsules3D(lengths=[2 * half], radii=[r], translations=[[0, 0, -half]], colors=color)
     if gtype == _G.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(lengths=[2 * float(size[1])], radii=[float(size[0])], colors=color, fill_mode="solid")
+        return rr.Cylinders3D(
+            lengths=[2 * float(size[1])], radii=[float(size[0])], colors=color, fill_mode="solid"
+        )
     if gtype == _G.mjGEOM_MESH:
         mesh = int(model.geom_dataid[geom])
         v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
@@ -422,7 +439,9 @@ def blueprint_for(rr: Any, series: RunSeries) -> Any:
     if jn or rn:
         q = _field_paths(series, TOPIC_JOINT_STATES, "position", matched or None)
         tracking.append(
-            plot("Joint angles q and reference r [rad]", q + _field_paths(series, TOPIC_REFERENCE, "position"))
+            plot(
+                "Joint angles q and reference r [rad]", q + _field_paths(series, TOPIC_REFERENCE, "position")
+            )
         )
         rest = [n for n in jn if n not in matched] if matched else []
         if rest:
@@ -530,10 +549,14 @@ def log_recording(rec: Any, rr: Any, pose_log: Any, model: mujoco.MjModel, serie
     epoch = int(meta["epoch_ns"])
 
     def time_column(t_ns: np.ndarray) -> Any:
-        return rr.TimeColumn(TIMELINE, duration=(np.asarray(t_ns, dtype=np.int64) - epoch).astype("timedelta64[ns]"))
+        return rr.TimeColumn(
+            TIMELINE, duration=(np.asarray(t_ns, dtype=np.int64) - epoch).astype("timedelta64[ns]")
+        )
 
     def scalars(path: str, s: Series, j: int, label: str) -> None:
-        rec.send_columns(path, indexes=[time_column(s.times_ns)], columns=rr.Scalars.columns(scalars=s.values[:, j]))
+        rec.send_columns(
+            path, indexes=[time_column(s.times_ns)], columns=rr.Scalars.columns(scalars=s.values[:, j])
+        )
         rec.log(path, rr.SeriesLines(names=[label]), static=True)
 
     rec.send_recording_name(meta.get("run_name", "run"))
@@ -562,7 +585,9 @@ def log_recording(rec: Any, rr: Any, pose_log: Any, model: mujoco.MjModel, serie
             continue
         body = int(model.geom_bodyid[g])
         gname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
-        path = f"/world/{safe_name(frames[body])}/{safe_name(gname)}" if body else f"/world/{safe_name(gname)}"
+        path = (
+            f"/world/{safe_name(frames[body])}/{safe_name(gname)}" if body else f"/world/{safe_name(gname)}"
+        )
         rec.log(
             path,
             rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
@@ -582,7 +607,9 @@ def log_recording(rec: Any, rr: Any, pose_log: Any, model: mujoco.MjModel, serie
         rec.log(path, rr.Points3D.from_fields(radii=[radius], colors=[rgba]), static=True)
     for topic, (t, origins, vectors, rgba) in series.arrows.items():
         path = f"/world/{topic.strip('/')}/arrow"
-        rec.send_columns(path, indexes=[time_column(t)], columns=rr.Arrows3D.columns(origins=origins, vectors=vectors))
+        rec.send_columns(
+            path, indexes=[time_column(t)], columns=rr.Arrows3D.columns(origins=origins, vectors=vectors)
+        )
         rec.log(path, rr.Arrows3D.from_fields(colors=[rgba], radii=[0.002]), static=True)
     # time series
     for (topic, name), s in series.fields.items():
