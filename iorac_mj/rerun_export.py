@@ -30,8 +30,10 @@ timeline ``time``: simulated time [s], the log time minus the run's epoch)::
 Element names that are not plain (``x_hat[0]``) become path-safe (``x_hat_0_``); every
 series carries its label (:class:`rerun.SeriesLines` ``names``). Fields are taken when the
 topic's first message has them (as :mod:`iorac_mj.layout` does). The default blueprint is
-the Foxglove layout's: the 3D scene above the log on the left, tabs *Tracking*,
-*Estimates*, *Diagnostics*, *Interaction* and *Run* (the metadata) on the right.
+the Foxglove layout's: the 3D scene above the log on the left (the camera aimed as the
+layout's, :func:`eye_for`), tabs *Tracking*, *Estimates*, *Diagnostics*, *Interaction* and
+*Run* (the metadata) on the right, with the same plot titles; Rerun's side panels start
+collapsed.
 
 Geometry: MuJoCo's compiled model, as the Foxglove scene: the visual geoms (groups 0-2,
 alpha > 0), meshes from ``mesh_vert``/``mesh_face`` (flat-shaded: one normal per face),
@@ -424,8 +426,21 @@ def _grid(rrb: Any, views: list[Any], name: str) -> Any:
     return rrb.Grid(*views, grid_columns=1 if len(views) <= 3 else 2, name=name)
 
 
-def blueprint_for(rr: Any, series: RunSeries) -> Any:
-    """Rerun blueprint laid out as :func:`iorac_mj.layout.layout_for_log`'s Foxglove layout."""
+def eye_for(body_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera position and look target [m, world] of the Foxglove layout's 3D panel: at
+    the centre of the bodies' bounding box, from 3 times its largest side (at least
+    0.2 m) away, 60 deg from the vertical and 45 deg about it."""
+    lo, hi = body_positions.min(axis=0), body_positions.max(axis=0)
+    target = 0.5 * (lo + hi)
+    distance = 3.0 * max(float(np.max(hi - lo)), 0.2)
+    phi, theta = np.radians(60.0), np.radians(45.0)
+    direction = np.array([np.sin(phi) * np.cos(theta), np.sin(phi) * np.sin(theta), np.cos(phi)])
+    return target + distance * direction, target
+
+
+def blueprint_for(rr: Any, series: RunSeries, body_positions: np.ndarray | None = None) -> Any:
+    """Rerun blueprint laid out as :func:`iorac_mj.layout.layout_for_log`'s Foxglove layout;
+    ``body_positions`` [nbody-1, 3] (world, m: the first /tf sample) aim the 3D view."""
     rrb = rr.blueprint
 
     def plot(title: str, paths: list[str]) -> Any:
@@ -509,12 +524,22 @@ def blueprint_for(rr: Any, series: RunSeries) -> Any:
         if views
     ]
     tabs.append(rrb.TextDocumentView(origin="/run", name="Run"))
+    eye = None
+    if body_positions is not None and len(body_positions):
+        position, target = eye_for(np.asarray(body_positions, dtype=float))
+        eye = rrb.EyeControls3D(kind="Orbital", position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
     left = rrb.Vertical(
-        rrb.Spatial3DView(origin="/world", name="3D scene"),
+        rrb.Spatial3DView(origin="/world", name="3D scene", eye_controls=eye),
         rrb.TextLogView(origin="/log", name="/log"),
         row_shares=[3, 1],
     )
-    return rrb.Blueprint(rrb.Horizontal(left, rrb.Tabs(*tabs, active_tab=0), column_shares=[1, 1]))
+    # the side panels start collapsed (as Foxglove's): the layout gets the window
+    return rrb.Blueprint(
+        rrb.Horizontal(left, rrb.Tabs(*tabs, active_tab=0), column_shares=[1, 1]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -682,7 +707,7 @@ def export_rerun(
     pose_log = PoseLog(log_path)
     m, _ = resolve_model(pose_log, model)
     series = read_run_series(log_path, m)
-    blueprint = blueprint_for(rr, series)
+    blueprint = blueprint_for(rr, series, pose_log.pos[0])
     rec = rr.RecordingStream(
         APPLICATION_ID, recording_id=recording_id_for(pose_log.metadata), send_properties=False
     )
