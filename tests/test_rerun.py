@@ -314,3 +314,21 @@ def test_a_failure_while_writing_leaves_no_file(converted, tmp_path, monkeypatch
     with pytest.raises(RuntimeError, match="disk full"):
         rerun_export.export_rerun(log_path, tmp_path / "out.rrd")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_spawn_streams_the_same_recording_to_the_viewer(converted, tmp_path, monkeypatch):
+    """--rerun-spawn sends the recording and its blueprint to a spawned viewer; here the
+    viewer is replaced by a file sink (no viewer process, no screen)."""
+    log_path, rrd = converted["wam"]
+    streamed = tmp_path / "streamed.rrd"
+    calls = []
+
+    def spawn(self, *, default_blueprint=None, **kwargs):
+        calls.append(default_blueprint)
+        self.save(streamed, default_blueprint=default_blueprint)
+
+    monkeypatch.setattr(rr.RecordingStream, "spawn", spawn)
+    assert replay_main([str(log_path), "--rerun-spawn"]) == 0
+    assert len(calls) == 1 and calls[0] is not None
+    assert sorted(_recording(streamed)) == sorted(_recording(rrd))
+    assert len(rr.chunk.RrdReader(streamed).blueprints()) == 1
