@@ -389,9 +389,7 @@ def write_layout(log_path: str | os.PathLike, layout_path: str | os.PathLike | N
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m iorac_mj.layout LOG.mcap [--out LAYOUT.json]``: write a log's layout."""
-    import sys
-
-    from iorac_mj.cli import OneLineParser
+    from iorac_mj.cli import OneLineParser, refuse_input_as_output, run_main
 
     parser = OneLineParser(
         prog="python -m iorac_mj.layout", description="Write the Foxglove layout of an MCAP log."
@@ -400,14 +398,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--out", default=None, help="layout file (default: <log stem>.layout.json beside the log)"
     )
-    args = parser.parse_args(argv)
-    try:
-        path = write_layout(args.log, args.out)
-    except (UserError, OSError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {path}")
-    return 0
+
+    def run(arguments: Sequence[str] | None) -> int:
+        args = parser.parse_args(arguments)
+        target = Path(args.out) if args.out is not None else layout_path_for(args.log)
+        refuse_input_as_output(target, [args.log], "--out")
+        if target.is_dir():
+            raise UserError(f"--out {target}: is a folder; give a file name")
+        if not target.parent.is_dir():
+            raise UserError(f"--out {target}: the folder {target.parent} does not exist")
+        try:
+            path = write_layout(args.log, target)
+        except OSError as exc:
+            raise UserError(f"{exc.filename or args.log}: {exc.strerror or exc}") from None
+        print(f"wrote {path}")
+        return 0
+
+    return run_main(run, argv, prog=parser.prog)
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from iorac_mj import render  # first: picks the headless GL backend before mujoco loads it
-from iorac_mj.cli import OneLineParser  # noqa: E402
+from iorac_mj.cli import OneLineParser, positive_float, refuse_input_as_output, run_main  # noqa: E402
 from iorac_mj.errors import UserError
 from iorac_mj.foxglove import (  # noqa: E402
     METADATA_NAME,
@@ -327,7 +327,17 @@ def replay_video(
     return n_frames
 
 
+PROG = "replay"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m iorac_mj.replay``: bad input is one line on stderr (exit code 2); Ctrl-C
+    and SIGTERM stop it like an experiment (no partial video left; exit code 128 +
+    signal)."""
+    return run_main(_main, argv, prog=PROG)
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     parser = OneLineParser(
         prog="python -m iorac_mj.replay",
         description="Render an MP4 of a run from its MCAP log (poses from /tf applied to the log's model).",
@@ -354,11 +364,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--tolerance",
-        type=float,
+        type=positive_float,
         default=1e-6,
         help="largest accepted pose error when fitting the model to the log [m, rad]",
     )
     args = parser.parse_args(argv)
+    refuse_input_as_output(args.video, [args.log, *([args.model] if args.model else [])], "--video")
     try:
         n = replay_video(
             args.log,
@@ -375,9 +386,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             tolerance=args.tolerance,
             progress=not args.no_progress,
         )
-    except (UserError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except ValueError as exc:
+        if isinstance(exc, UserError):
+            raise
+        raise UserError(str(exc)) from None
     print(f"wrote {args.video} ({n} frames, {args.width}x{args.height} at {args.fps:g} fps)")
     return 0
 

@@ -331,7 +331,8 @@ def test_signal_stops_the_run_with_a_valid_log(stopped_runs, sig):
     assert res.stderr.splitlines() == [f"arm4d_link34: {STOPS[sig]}"]
     # the log is complete (summary, footer) and its last record says why it ended
     # the log and its layout; no npz, lock or temporary
-    assert sorted(p.name for p in out.iterdir()) == ["iorac.layout.json", "iorac.mcap"]
+    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, "iorac.layout.json", "iorac.mcap"]
+    assert sorted(cli.read_manifest(out)["files"]) == ["iorac.layout.json", "iorac.mcap"]
     logs = _log_messages(out / "iorac.mcap")
     level, text = logs[-1]
     assert level == 4 and text.startswith(f"run failed: {STOPS[sig]} at t = "), logs[-1]  # 4: ERROR
@@ -410,6 +411,7 @@ def test_two_runs_into_one_folder_one_is_refused(tmp_path):
     assert first.returncode == 0, stderr
     # the first run's outputs, intact and consistent: its seed everywhere, nothing else
     assert sorted(p.name for p in out.iterdir()) == [
+        cli.MANIFEST_NAME,
         "figures",
         "iorac.layout.json",
         "iorac.mcap",
@@ -438,18 +440,16 @@ def test_a_folder_holding_outputs_is_refused_unless_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
     assert _arm4d(["--seed", "1", "--out", str(out)]) == 0
     before = _snapshot(out)
-    assert sorted(before) == ["figures/link34.png", "iorac.npz", "metrics.json"]
+    assert sorted(before) == [cli.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
     capsys.readouterr()
     assert _arm4d(["--seed", "2", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "already holds 3 entries" in err and "--overwrite" in err
     assert _snapshot(out) == before
-    # an earlier --video run's file and an old figure: --overwrite clears them
-    (out / "iorac.mp4").write_bytes(b"old video")
-    (out / "figures" / "old.png").write_bytes(b"old figure")
+    # --overwrite replaces the files the earlier run recorded
     assert _arm4d(["--seed", "2", "--overwrite", "--out", str(out)]) == 0
     after = _snapshot(out)
-    assert sorted(after) == ["figures/link34.png", "iorac.npz", "metrics.json"]
+    assert sorted(after) == [cli.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
     assert json.loads(after["metrics.json"])["config"]["seed"] == 2
     assert after["iorac.npz"] != before["iorac.npz"]
 
@@ -462,7 +462,7 @@ def test_overwrite_with_bad_input_keeps_the_old_outputs(tmp_path, capsys):
     assert _arm4d(["--overwrite", "--reference", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert _snapshot(out) == before and sorted(p.name for p in out.iterdir()) == sorted(
-        ["figures", "iorac.npz", "metrics.json"]
+        [cli.MANIFEST_NAME, "figures", "iorac.npz", "metrics.json"]
     )
 
 
@@ -472,7 +472,7 @@ def test_overwrite_refuses_a_folder_that_is_not_a_run_folder(tmp_path, capsys, m
         out = tmp_path / "notes"
         out.mkdir()
         (out / "thesis.tex").write_text("keep me")
-        message = "clears only a folder of run outputs"
+        message = "has no such record"
     else:
         out = tmp_path
         (out / "metrics.json").write_text("{}")
@@ -513,14 +513,16 @@ def test_output_dir_lock_and_stale_leftovers(tmp_path):
     (out / ".iorac.mcap.123-abc.partial").write_bytes(b"left by kill -9")
     (out / ".metrics.json.tmpa1b2c3d4").write_bytes(b"")  # as tempfile.mkstemp names it
     with cli.OutputDir(out) as held:
-        assert sorted(p.name for p in out.iterdir()) == [cli.LOCK_NAME]  # leftovers removed
+        # leftovers removed; the manifest (nothing written yet) and the lock
+        assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, cli.LOCK_NAME]
         with pytest.raises(UserError, match="in use by another run"):
             cli.OutputDir(out).claim()
         held.add(cli.write_json_atomic(held.file("metrics.json"), {"a": 1}))
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]  # lock gone with the run
+    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, "metrics.json"]  # lock gone
     with cli.OutputDir(out, overwrite=True):
         pass  # claimable again; the block ended without error: the old outputs are replaced
-    assert sorted(p.name for p in out.iterdir()) == []
+    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME]
+    assert cli.read_manifest(out)["files"] == {}
 
 
 # ---------------------------------------------------------------------------------------

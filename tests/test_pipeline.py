@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import os
 import signal
@@ -179,7 +180,14 @@ def test_a_study_run_writes_every_file_and_lists_it(tmp_path, model_path, capsys
         "figures/toy.txt",
     ]
     found = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
-    assert found == sorted(expected)
+    assert found == sorted([*expected, cli.MANIFEST_NAME])
+    # the manifest lists exactly the files written, each with its size and SHA-256
+    manifest = cli.read_manifest(out)
+    assert manifest["kind"] == "run" and manifest["program"] == "toy" and manifest["complete"] is True
+    assert sorted(manifest["files"]) == sorted(expected)
+    for name, record in manifest["files"].items():
+        data = (out / name).read_bytes()
+        assert record == {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
     # each npz: the case's arrays, same keys in the same order, same values
     ref = sine_reference(0.2)
     for case, stem in (("pd/soft", "pd_soft"), ("pd/stiff", "pd_stiff")):
@@ -253,7 +261,12 @@ def test_a_failing_case_leaves_only_complete_files(tmp_path, model_path, capsys)
         run_study(ToyStudy(model_path), ["--blow-up", "--out", str(out), "--no-progress"])
     # the preparation's file and the failed case's log (complete, saying why) with its
     # layout; no npz, no temporary files, nothing of the second case
-    assert sorted(p.name for p in out.rglob("*")) == ["pd_soft.layout.json", "pd_soft.mcap", "prepared.txt"]
+    assert sorted(p.name for p in out.rglob("*")) == [
+        cli.MANIFEST_NAME,
+        "pd_soft.layout.json",
+        "pd_soft.mcap",
+        "prepared.txt",
+    ]
     with open(out / "pd_soft.mcap", "rb") as f:
         logs = [
             msg.message
@@ -274,7 +287,12 @@ def test_sigterm_finishes_the_log_and_releases_the_folder(tmp_path, model_path, 
     assert capsys.readouterr().err == "toy: stopped by SIGTERM\n"
     # the preparation's file and the stopped case's complete log with its layout; no lock,
     # no temporary file
-    assert sorted(p.name for p in out.rglob("*")) == ["pd_soft.layout.json", "pd_soft.mcap", "prepared.txt"]
+    assert sorted(p.name for p in out.rglob("*")) == [
+        cli.MANIFEST_NAME,
+        "pd_soft.layout.json",
+        "pd_soft.mcap",
+        "prepared.txt",
+    ]
     with open(out / "pd_soft.mcap", "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_summary() is not None

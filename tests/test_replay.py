@@ -61,7 +61,7 @@ def _error(capsys, argv) -> str:
     rc = replay_main(argv)
     err = capsys.readouterr().err
     assert rc == 2, err
-    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert err.startswith("replay: error: ") and err.count("\n") == 1, err
     assert "Traceback" not in err
     return err
 

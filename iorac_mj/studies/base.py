@@ -399,9 +399,12 @@ def case_recorders(
     recorders: list[FileRecorder] = []
     if mcap:
         from iorac_mj.foxglove import McapRecorder
+        from iorac_mj.layout import layout_path_for
 
+        log_path = out.file(f"{stem}.mcap")
+        out.file(layout_path_for(log_path).name)  # written beside the log when it ends: listed now
         log = McapRecorder(
-            out.file(f"{stem}.mcap"),
+            log_path,
             markers=list(setup.markers),
             model_path=setup.model_path,
             reference_names=setup.reference_names,
@@ -450,11 +453,15 @@ def run_study(study: Study[Any, Any], argv: Sequence[str] | None = None) -> int:
     with cli.mujoco_log(None):  # nothing MuJoCo says before the folder exists lands in the cwd
         config = study.configure(args)
         out = cli.OutputDir(
-            args.out or cli.default_out_dir(study.name), overwrite=args.overwrite, unique=args.out is None
+            args.out or cli.default_out_dir(study.name),
+            overwrite=args.overwrite,
+            unique=args.out is None,
+            kind="run",
+            program=study.name,
         )
         progress = cli.progress_enabled(args)
         with out:
-            mujoco_log = out.path / cli.MUJOCO_LOG_NAME
+            mujoco_log = out.file(cli.MUJOCO_LOG_NAME)  # listed: MuJoCo may write it any time
             with cli.mujoco_log(mujoco_log):
                 prepared = study.prepare(config, out, progress)
                 out.commit()  # past the input checks: what --overwrite replaces is gone now
