@@ -347,9 +347,7 @@ def _num(value: Any) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    cli.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -368,12 +366,22 @@ def _bench(argv: Sequence[str] | None) -> int:
         load_factory(spec)  # importable, callable: checked before anything starts
         if any(spec in TASKS[t].baselines for t in tasks):
             raise UserError(f"--controller {spec}: the name of a baseline")
-    out: Path = args.out
-    cli.OutputDir(out).check_writable()
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise UserError(f"{out}: give a new or empty output folder")
-    out.mkdir(parents=True, exist_ok=True)
+    folder = cli.OutputDir(
+        args.out, kind="bench", program=PROG, refusal_hint="give a new or empty output folder"
+    )
+    with folder:
+        return _run_bench(args, folder, tasks, controllers, attachment)
 
+
+def _run_bench(
+    args: argparse.Namespace,
+    folder: cli.OutputDir,
+    tasks: Sequence[str],
+    controllers: Sequence[str],
+    attachment: Any,
+) -> int:
+    """The benchmark in its claimed folder."""
+    out = folder.root
     jobs = []
     for task_name in tasks:
         task = TASKS[task_name]
@@ -405,6 +413,8 @@ def _bench(argv: Sequence[str] | None) -> int:
             run_job, jobs, capacity=capacity, on_outcome=on_outcome, progress=progress, desc=PROG
         )
     command = rerun_command(args, tasks, controllers)
+    for name in ("results.csv", "leaderboard.json", "leaderboard.md", *(f"figures/{t}.png" for t in tasks)):
+        folder.file(name)
     rows = write_outputs(out, tasks, controllers, args.seeds, args.quick, results, command, attachment)
     failed = {k: r for k, r in results.items() if r["status"] == "failed"}
     print((out / "leaderboard.md").read_text())

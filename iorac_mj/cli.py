@@ -409,7 +409,7 @@ class OutputDir:
         for above in here.parents:
             manifest = read_manifest(above)
             if manifest is not None and manifest["kind"] != "sweep":
-                what = "a benchmark" if manifest["kind"] == "bench" else f"a {manifest.get('program')} run"
+                what = _manifest_what(manifest)
                 raise UserError(
                     f"{self.root}: inside the output folder of {what} ({above}); choose a folder outside it"
                 )
@@ -748,29 +748,47 @@ def _manifest_what(manifest: Mapping[str, Any]) -> str:
         return f"a sweep of {program}"
     if kind == "bench":
         return "a benchmark"
-    return f"a {program} run"
+    return f"a run of {program}"
 
 
-def remove_recorded_outputs(folder: str | os.PathLike) -> None:
-    """Remove what the manifest of ``folder`` lists (and the manifest), then the folders
-    left empty; anything else in it stays (a sweep clears a cancelled run's folder so)."""
+def remove_recorded_outputs(folder: str | os.PathLike) -> bool:
+    """Remove what the manifest of ``folder`` lists (and their temporary files, the
+    manifest), then the folders left empty; anything else in it stays. Nothing is
+    removed while a run holds the folder. A sweep clears a cancelled or incomplete run's
+    folder so. Returns whether the folder was cleared (it is gone when it held nothing
+    else)."""
     root = Path(folder)
     manifest = read_manifest(root)
     if manifest is None:
-        return
-    for rel in manifest["files"]:
-        parts = Path(rel).parts
-        if not parts or Path(rel).is_absolute() or ".." in parts:
-            continue
-        path = root / rel
-        if path.is_file() and not path.is_symlink():
+        return not root.exists()
+    try:
+        fd = _lock_folder(root)
+    except BlockingIOError:
+        return False  # a run still writes it
+    except OSError:
+        return False
+    try:
+        for rel in [*manifest["files"], MANIFEST_NAME]:
+            parts = Path(rel).parts
+            if not parts or Path(rel).is_absolute() or ".." in parts:
+                continue
+            path = root / rel
+            if path.is_file() and not path.is_symlink():
+                with contextlib.suppress(OSError):
+                    path.unlink()
+            pattern = _own_temporary(path.name)
             with contextlib.suppress(OSError):
-                path.unlink()
-    with contextlib.suppress(OSError):
-        (root / MANIFEST_NAME).unlink()
+                for name in os.listdir(path.parent):
+                    if pattern.match(name):
+                        _remove(path.parent / name)
+    finally:
+        with contextlib.suppress(OSError):
+            (root / LOCK_NAME).unlink()
+        os.close(fd)
     for dirpath, _dirnames, _filenames in os.walk(root, topdown=False):
         with contextlib.suppress(OSError):
             os.rmdir(dirpath)
+    return True
 
 
 def refuse_input_as_output(
@@ -899,6 +917,11 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
         ValueError: ``obj`` holds a NaN or an infinity.
     """
     text = json.dumps(obj, indent=2, default=_json_default, allow_nan=False) + "\n"
+    return _atomic(Path(path), lambda tmp: tmp.write_text(text))
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """A text file written to a unique temporary name beside it, then renamed."""
     return _atomic(Path(path), lambda tmp: tmp.write_text(text))
 
 

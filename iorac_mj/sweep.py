@@ -41,7 +41,6 @@ import itertools
 import json
 import math
 import re
-import shutil
 import sys
 import time
 import traceback
@@ -442,8 +441,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
     import matplotlib.pyplot as plt
 
     folder = out / "figures"
-    if folder.exists():
-        shutil.rmtree(folder)
+    (folder / "distributions.png").unlink(missing_ok=True)  # of an earlier summary; nothing else
 
     def rank(metric: str) -> tuple[int, int]:
         tier = 0 if MAIN.search(metric) else 1 if PRIORITY.search(metric) else 2
@@ -452,7 +450,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
     chosen = sorted(varying, key=rank)[:MAX_FIGURES]
     if not chosen:
         return []
-    folder.mkdir(parents=True)
+    folder.mkdir(parents=True, exist_ok=True)
     labels = [",".join(f"{k}={v}" for k, v in p.items()) or "all runs" for p in points]
     ncol = min(3, len(chosen))
     nrow = math.ceil(len(chosen) / ncol)
@@ -486,9 +484,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
 
 def _write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    cli.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -579,18 +575,40 @@ def _sweep(argv: Sequence[str] | None) -> int:
         "grid": [[g.name, list(g.values)] for g in grid],
         "options": list(options),
     }
-    _prepare_out(out, spec, args.resume)
+    folder = cli.OutputDir(
+        out,
+        kind="sweep",
+        program=args.experiment,
+        resume=args.resume,
+        refusal_hint="continue the sweep there with --resume, or give another --out",
+    )
+    with folder:
+        return _run_sweep(args, folder, spec, seeds, grid, options, runs)
+
+
+def _run_sweep(
+    args: argparse.Namespace,
+    folder: cli.OutputDir,
+    spec: dict[str, Any],
+    seeds: range,
+    grid: Sequence[GridOption],
+    options: Sequence[str],
+    runs: Sequence[Run],
+) -> int:
+    """The sweep in its claimed folder."""
+    out = folder.root
+    _prepare_out(folder, spec, args.resume)
     todo = [r for r in runs if not (args.resume and _complete(out, r))]
     skipped = len(runs) - len(todo)
     by_rel = {r.rel: r for r in runs}
 
     def on_submit(rel: str) -> None:
         run = by_rel[rel]
-        for path in (out / run.run_dir, out / "status" / f"{rel}.json"):
-            if path.is_dir():
-                shutil.rmtree(path)  # an incomplete earlier attempt
-            elif path.exists():
-                path.unlink()
+        cli.remove_recorded_outputs(out / run.run_dir)  # an incomplete earlier attempt
+        status = out / "status" / f"{rel}.json"
+        if status.is_file():
+            status.unlink()
+        folder.file(f"status/{rel}.log")  # the worker writes it
 
     def on_outcome(outcome: pool.JobOutcome) -> None:
         run = by_rel[outcome.key]
@@ -598,7 +616,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
         status = result.get("status", outcome.status) if outcome.status == "ok" else outcome.status
         error = result.get("error") if outcome.status == "ok" else outcome.error
         if status == "interrupted":  # its worker got the Ctrl-C: a partial run
-            shutil.rmtree(out / run.run_dir, ignore_errors=True)
+            cli.remove_recorded_outputs(out / run.run_dir)
             (out / "status" / f"{run.rel}.log").unlink(missing_ok=True)
             return
         record = {
@@ -610,7 +628,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
             "error": error,
             "wall_s": result.get("wall_s"),
         }
-        _write_text(out / "status" / f"{run.rel}.json", json.dumps(record, indent=2) + "\n")
+        _write_text(folder.file(f"status/{run.rel}.json"), json.dumps(record, indent=2) + "\n")
 
     jobs = [
         (
@@ -637,8 +655,10 @@ def _sweep(argv: Sequence[str] | None) -> int:
                 desc=args.experiment,
             )
     for rel in report.not_finished:  # cancelled: their partial outputs go
-        shutil.rmtree(out / by_rel[rel].run_dir, ignore_errors=True)
+        cli.remove_recorded_outputs(out / by_rel[rel].run_dir)
         (out / "status" / f"{rel}.log").unlink(missing_ok=True)
+    for name in ("summary.csv", "summary.json", "summary.md", "figures/distributions.png"):
+        folder.file(name)
     doc = write_summary(out, args.experiment, seeds, grid, options, runs)
     print(
         f"{PROG}: {args.experiment}, {len(runs)} runs: {doc['n_ok']} ok, {doc['n_failed']} failed"
@@ -659,20 +679,17 @@ def _complete(out: Path, run: Run) -> bool:
     return bool(record and record.get("status") == "ok" and (out / run.run_dir / "metrics.json").is_file())
 
 
-def _prepare_out(out: Path, spec: dict[str, Any], resume: bool) -> None:
-    """Check that DIR can hold this sweep; write sweep.json."""
-    cli.OutputDir(out).check_writable()
-    spec_file = out / "sweep.json"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: not a folder")
+def _prepare_out(folder: cli.OutputDir, spec: dict[str, Any], resume: bool) -> None:
+    """Check that the claimed folder holds this sweep (``--resume``: the same
+    ``sweep.json``); write sweep.json."""
+    spec_file = folder.root / "sweep.json"
     if resume:
         existing = _read_json(spec_file)
         if existing is not None and existing != spec:
-            raise UserError(f"{out} holds a different sweep ({spec_file}); resume with the same arguments")
-    elif out.exists() and any(out.iterdir()):
-        raise UserError(f"{out} is not empty: continue the sweep there with --resume, or give another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    _write_text(spec_file, json.dumps(spec, indent=2) + "\n")
+            raise UserError(
+                f"{folder.root} holds a different sweep ({spec_file}); resume with the same arguments"
+            )
+    _write_text(folder.file("sweep.json"), json.dumps(spec, indent=2) + "\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -96,11 +96,11 @@ def test_a_killed_runs_files_are_listed_before_they_are_written(tmp_path):
 
 
 def test_a_run_folder_inside_another_run_folder_is_refused(run_folder, tmp_path):
-    with pytest.raises(UserError, match=r"inside the output folder of a arm4d_link34 run"):
+    with pytest.raises(UserError, match=r"inside the output folder of a run of arm4d_link34"):
         cli.OutputDir(run_folder / "sub").claim()
     assert not (run_folder / "sub").exists()
     running = cli.OutputDir(tmp_path / "running", program="toy")
-    with running, pytest.raises(UserError, match="inside the output folder of a toy run"):
+    with running, pytest.raises(UserError, match="inside the output folder of a run of toy"):
         cli.OutputDir(tmp_path / "running" / "deeper" / "sub").claim()
 
 
@@ -136,7 +136,9 @@ def test_resume_continues_only_the_same_kind_and_program(tmp_path):
     with cli.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4", resume=True) as s:
         s.file("summary.csv").write_text("a\n")
     assert sorted(cli.read_manifest(tmp_path / "s")["files"]) == ["summary.csv", "sweep.json"]
-    with pytest.raises(UserError, match="holds the outputs of a sweep of arm4d_link4, not of a sweep of tawe_wki"):
+    with pytest.raises(
+        UserError, match="holds the outputs of a sweep of arm4d_link4, not of a sweep of tawe_wki"
+    ):
         cli.OutputDir(tmp_path / "s", kind="sweep", program="tawe_wki", resume=True).claim()
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "a.txt").write_text("mine")
@@ -165,3 +167,54 @@ def test_replay_refuses_to_write_over_its_log(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("replay: error: --video") and "that is the input" in err
     assert log.read_bytes() == b"the input"
+
+
+# ---------------------------------------------------------------------------------------
+# Sweep and benchmark folders (refused before Ray starts)
+# ---------------------------------------------------------------------------------------
+def _sweep(argv: list[str]) -> int:
+    from iorac_mj import sweep
+
+    return sweep.main(["arm4d_link4", "--seeds", "0", *argv, "--", "--duration", "0.2"])
+
+
+def _bench(argv: list[str]) -> int:
+    from iorac_mj import bench
+
+    return bench.main(["--tasks", "arm4d_link4", "--seeds", "1", "--quick", *argv])
+
+
+def test_a_sweep_folder_in_use_is_refused(tmp_path, capsys):
+    """Two ``sweep --resume`` into one folder: the second is refused (one line, exit 2)."""
+    held = cli.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4")
+    with held:
+        held.file("sweep.json").write_text("{}")
+        before = _snapshot(tmp_path / "s")
+        assert _sweep(["--resume", "--out", str(tmp_path / "s")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "output folder in use by another run" in err, err
+        assert _snapshot(tmp_path / "s") == before
+
+
+def test_a_sweep_or_benchmark_into_a_run_folder_is_refused(run_folder, capsys):
+    before = _snapshot(run_folder)
+    capsys.readouterr()
+    assert _sweep(["--resume", "--out", str(run_folder)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err.count("\n") == 1
+        and "holds the outputs of a run of arm4d_link34, not of a sweep of arm4d_link4" in err
+    )
+    for call in (_sweep, _bench):
+        assert call(["--out", str(run_folder / "sweep")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "inside the output folder of a run of arm4d_link34" in err, err
+    assert _bench(["--out", str(run_folder)]) == 2
+    assert "give a new or empty output folder" in capsys.readouterr().err
+    assert _snapshot(run_folder) == before
+
+
+def test_a_benchmark_folder_in_use_is_refused(tmp_path, capsys):
+    with cli.OutputDir(tmp_path / "b", kind="bench", program="bench"):
+        assert _bench(["--out", str(tmp_path / "b")]) == 2
+        assert "output folder in use by another run" in capsys.readouterr().err
