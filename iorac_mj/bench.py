@@ -97,6 +97,11 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"need at least 1 seed, got {value}")
+    if value > cli.MAX_RUNS:
+        raise argparse.ArgumentTypeError(
+            f"at most {cli.MAX_RUNS} seeds (a benchmark has at most {cli.MAX_RUNS} runs: each keeps a "
+            f"result row in memory and on disk), got {value}"
+        )
     return value
 
 
@@ -366,6 +371,14 @@ def _bench(argv: Sequence[str] | None) -> int:
         load_factory(spec)  # importable, callable: checked before anything starts
         if any(spec in TASKS[t].baselines for t in tasks):
             raise UserError(f"--controller {spec}: the name of a baseline")
+    n_runs = sum(len([*TASKS[t].baselines, *controllers]) for t in tasks) * args.seeds
+    if n_runs > cli.MAX_RUNS:
+        raise UserError(
+            f"{n_runs} runs (tasks x controllers x {args.seeds} seeds); a benchmark has at most {cli.MAX_RUNS} "
+            "runs (each keeps a result row in memory and on disk); fewer --seeds or --tasks"
+        )
+    if args.address is not None:
+        pool.check_address(args.address)
     folder = cli.OutputDir(
         args.out, kind="bench", program=PROG, refusal_hint="give a new or empty output folder"
     )
@@ -410,7 +423,13 @@ def _run_bench(
     progress = not args.no_progress and sys.stderr.isatty()
     with pool.cluster(args.workers, args.address) as capacity:
         report = pool.run_jobs(
-            run_job, jobs, capacity=capacity, on_outcome=on_outcome, progress=progress, desc=PROG
+            run_job,
+            jobs,
+            capacity=capacity,
+            on_outcome=on_outcome,
+            progress=progress,
+            desc=PROG,
+            timeout_s=args.run_timeout,
         )
     command = rerun_command(args, tasks, controllers)
     for name in ("results.csv", "leaderboard.json", "leaderboard.md", *(f"figures/{t}.png" for t in tasks)):

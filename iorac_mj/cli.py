@@ -48,6 +48,10 @@ except ImportError:  # pragma: no cover
 #: the largest accepted ``--seed`` (numpy's SeedSequence takes any non-negative integer;
 #: 2**63 - 1 keeps it an int64 wherever a seed is stored)
 MAX_SEED = 2**63 - 1
+#: the most runs one sweep or benchmark plans (each run has a status record, a summary
+#: row and a folder: more is a typo rather than a plan, and would fill memory and disk
+#: before the first run ends)
+MAX_RUNS = 100_000
 #: name of the lock file a run holds in its output folder (removed when the run ends)
 LOCK_NAME = ".iorac.lock"
 #: name of MuJoCo's log in a run's output folder
@@ -64,20 +68,19 @@ class OneLineParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are a single line on stderr (exit code 2).
 
     Attributes:
-        long_options: every ``--name`` option added so far, by its name without ``--``
-            (tools such as the sweep check option names against it).
+        long_options: every ``--name`` option added so far, by its name without ``--``,
+            also those added to an argument group (tools such as the sweep check option
+            names against it).
     """
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        self.long_options: dict[str, argparse.Action] = {}
-        super().__init__(*args, **kwargs)
-
-    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:  # type: ignore[override]
-        action = super().add_argument(*args, **kwargs)
-        for option in action.option_strings:
-            if option.startswith("--"):
-                self.long_options[option[2:]] = action
-        return action
+    @property
+    def long_options(self) -> dict[str, argparse.Action]:
+        # argparse's own table: an option added through a group is in it too
+        return {
+            option[2:]: action
+            for option, action in self._option_string_actions.items()
+            if option.startswith("--")
+        }
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -73,6 +73,9 @@ MAX_FIGURES = 12
 MAIN = re.compile(r"rms|TAE|JAE|reduction", re.IGNORECASE)
 PRIORITY = re.compile(r"power|error", re.IGNORECASE)
 TRUE_WORDS, FALSE_WORDS = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+#: default ``--run-timeout`` [s]: far above the longest default run (a full TAWE-WKI run
+#: takes minutes), so that only a run that hangs reaches it
+DEFAULT_RUN_TIMEOUT_S = 4 * 3600.0
 
 
 def study_for(experiment: str):
@@ -150,11 +153,34 @@ def parse_seeds(text: str) -> range:
     b = int(m.group(2)) if m.group(2) is not None else a
     if b < a:
         raise UserError(f"--seeds {text}: empty seed range ({b} < {a})")
+    if b > cli.MAX_SEED:
+        raise UserError(
+            f"--seeds {text}: a seed is at most 2**63 - 1 = {cli.MAX_SEED} (seeds are stored as int64), got {b}"
+        )
+    if b - a + 1 > cli.MAX_RUNS:
+        raise UserError(
+            f"--seeds {text}: {b - a + 1} seeds; a sweep has at most {cli.MAX_RUNS} runs (each keeps a status "
+            "record, a summary row and a folder); split the range"
+        )
     return range(a, b + 1)
 
 
+def check_run_count(seeds: range, grid: Sequence[GridOption]) -> int:
+    """The number of runs (seeds × grid points), refused (UserError) above
+    :data:`iorac_mj.cli.MAX_RUNS`."""
+    n = len(seeds) * math.prod(len(g.values) for g in grid)
+    if n > cli.MAX_RUNS:
+        raise UserError(
+            f"{n} runs ({len(seeds)} seeds x {n // len(seeds)} grid points); a sweep has at most "
+            f"{cli.MAX_RUNS} runs (each keeps a status record, a summary row and a folder); split the sweep"
+        )
+    return n
+
+
 def parse_grid(entries: Sequence[str], parser: cli.OneLineParser, experiment: str) -> list[GridOption]:
-    """The ``--grid OPTION=V1,V2`` entries, each option checked against the experiment's."""
+    """The ``--grid OPTION=V1,V2`` entries (``OPTION=V1;V2`` when the values hold commas,
+    ``OPTION=V1;`` for one such value), each option checked against the experiment's
+    (every long option of its parser, those of argument groups included)."""
     actions = parser.long_options
     grid: list[GridOption] = []
     for entry in entries:
@@ -170,7 +196,10 @@ def parse_grid(entries: Sequence[str], parser: cli.OneLineParser, experiment: st
             raise UserError(f"--grid {name}: {experiment} has no option --{name} (see its --help)")
         if any(g.name == name for g in grid):
             raise UserError(f"--grid {name}: given twice")
-        values = tuple(v.strip() for v in values_text.split(","))
+        if ";" in values_text:  # values that hold commas themselves (--misalignment DX,DY,...)
+            values = tuple(v.strip() for v in values_text.removesuffix(";").split(";"))
+        else:
+            values = tuple(v.strip() for v in values_text.split(","))
         if not values or any(not v for v in values):
             raise UserError(f"--grid {entry!r}: empty value in the list")
         if len(set(values)) != len(values):
@@ -218,8 +247,10 @@ def validate(experiment: str, runs: Sequence[Run]) -> None:
     study = study_for(experiment)
     checked: set[tuple[tuple[str, str], ...]] = set()
     for run in runs:
+        # a grid point's runs differ only by --seed, every one of them in 0 … MAX_SEED
+        # (parse_seeds checks the whole range): the rest is checked once per grid point
         if run.point in checked:
-            continue  # a grid point's runs differ only by --seed, an int >= 0 for every experiment
+            continue
         checked.add(run.point)
         argv = [*run.argv, "--out", "unused"]
         parser = study_parser(study)
@@ -514,7 +545,9 @@ def parser() -> cli.OneLineParser:
         action="append",
         default=[],
         metavar="OPTION=V1,V2",
-        help="an experiment option and its values (repeat for a product grid; flags take true,false)",
+        help="an experiment option and its values (repeat for a product grid; flags take true,false; "
+        "values holding commas are separated by ';': misalignment='5,0,0,0,0,0;0,0,0,0,0,0', and one such "
+        "value ends with ';')",
     )
     add_cluster_options(p)
     p.add_argument("--resume", action="store_true", help="continue the sweep in DIR, skipping complete runs")
@@ -538,6 +571,14 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
         metavar="ADDR",
         help="join the Ray cluster at ADDR (HOST:PORT of `ray start --head`; DIR must be on a "
         "filesystem every node sees) instead of starting a local one",
+    )
+    p.add_argument(
+        "--run-timeout",
+        type=cli.positive_float,
+        default=DEFAULT_RUN_TIMEOUT_S,
+        metavar="S",
+        help="wall-clock limit of one run [s]: a run still going then is stopped and recorded as failed "
+        f"(timed out), the others go on (default {DEFAULT_RUN_TIMEOUT_S:g})",
     )
 
 
@@ -565,6 +606,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
 
     grid = parse_grid(args.grid, study_parser(study_for(args.experiment)), args.experiment)
     _check_options(options, grid)
+    check_run_count(seeds, grid)
     runs = plan_runs(seeds, grid, options)
     validate(args.experiment, runs)
 
@@ -575,6 +617,8 @@ def _sweep(argv: Sequence[str] | None) -> int:
         "grid": [[g.name, list(g.values)] for g in grid],
         "options": list(options),
     }
+    if args.address is not None:
+        pool.check_address(args.address)
     folder = cli.OutputDir(
         out,
         kind="sweep",
@@ -619,6 +663,8 @@ def _run_sweep(
             cli.remove_recorded_outputs(out / run.run_dir)
             (out / "status" / f"{run.rel}.log").unlink(missing_ok=True)
             return
+        if outcome.timed_out:  # its worker was killed: what it wrote is incomplete
+            cli.remove_recorded_outputs(out / run.run_dir)
         record = {
             "run_dir": run.run_dir,
             "seed": run.seed,
@@ -653,6 +699,7 @@ def _run_sweep(
                 on_submit=on_submit,
                 progress=progress,
                 desc=args.experiment,
+                timeout_s=args.run_timeout,
             )
     for rel in report.not_finished:  # cancelled: their partial outputs go
         cli.remove_recorded_outputs(out / by_rel[rel].run_dir)

@@ -250,3 +250,21 @@ def test_bad_input_is_one_line_exit_2_before_anything_starts(argv, message, tmp_
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("sweep: error: ") and message in err, err
     assert not out.exists()
+
+
+def test_a_run_past_the_time_limit_is_recorded_as_timed_out_and_the_others_go_on(ray_cluster):
+    outcomes = {}
+    start = time.monotonic()
+    report = pool.run_jobs(
+        time.sleep,  # the job: sleep(payload) seconds
+        [("hangs", 600.0), ("quick", 0.0), ("after", 0.0)],
+        capacity=2,
+        on_outcome=lambda o: outcomes.setdefault(o.key, o),
+        timeout_s=2.0,
+    )
+    assert time.monotonic() - start < 60 and report.signal is None and report.not_finished == []
+    assert (outcomes["quick"].status, outcomes["after"].status) == ("ok", "ok")
+    hung = outcomes["hangs"]
+    assert (
+        hung.status == "failed" and hung.timed_out and hung.error.startswith("timed out: stopped after 2 s")
+    )

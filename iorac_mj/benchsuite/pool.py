@@ -31,7 +31,7 @@ from typing import Any
 
 from iorac_mj.errors import UserError
 
-__all__ = ["JobOutcome", "RunReport", "cluster", "one_line", "run_jobs"]
+__all__ = ["JobOutcome", "RunReport", "check_address", "cluster", "one_line", "run_jobs"]
 
 #: Ray reads it at import: ``0`` makes a local cluster bind every server to 127.0.0.1
 _LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
@@ -51,12 +51,14 @@ class JobOutcome:
             died: ``error``) or ``interrupted`` (cancelled by Ctrl-C/SIGTERM).
         value: what ``fn`` returned.
         error: one-line message when not ok.
+        timed_out: the job ran past the per-job time limit and was stopped (``failed``).
     """
 
     key: str
     status: str
     value: Any = None
     error: str | None = None
+    timed_out: bool = False
 
 
 @dataclass
@@ -80,6 +82,39 @@ def _import_ray():
     except ImportError:
         raise UserError("sweeps and benchmarks run on Ray: pip install 'iorac-mj[sweep]'") from None
     return ray
+
+
+#: how long :func:`check_address` waits for the cluster's head to answer [s]
+ADDRESS_TIMEOUT_S = 5.0
+
+
+def check_address(address: str, timeout_s: float = ADDRESS_TIMEOUT_S) -> None:
+    """Refuse (UserError, one line) an ``--address`` whose head does not accept a TCP
+    connection within ``timeout_s``: ``ray.init`` would otherwise retry for minutes.
+    ``HOST:PORT`` and ``ray://HOST:PORT`` are probed; ``auto`` (a cluster found by Ray
+    itself) is left to Ray."""
+    import socket
+
+    text = address.strip()
+    if text == "auto":
+        return
+    bare = text.removeprefix("ray://")
+    host, sep, port_text = bare.rpartition(":")
+    host = host.strip("[]")  # [::1]:6379
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise UserError(f"--address {address!r}: expected HOST:PORT (e.g. 10.0.0.1:6379) or auto")
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout_s):
+            pass
+    except TimeoutError:
+        raise UserError(
+            f"--address {address}: no answer within {timeout_s:g} s (is `ray start --head` running there?)"
+        ) from None
+    except OSError as exc:
+        raise UserError(
+            f"--address {address}: cannot reach the Ray cluster ({exc.strerror or exc}; is `ray start --head` "
+            "running there?)"
+        ) from None
 
 
 def _package_root() -> str:
@@ -180,6 +215,7 @@ def run_jobs(
     on_submit: Callable[[str], None] | None = None,
     progress: bool = False,
     desc: str = "runs",
+    timeout_s: float | None = None,
 ) -> RunReport:
     """Run ``fn(payload)`` for every ``(key, payload)`` of ``jobs`` on the cluster of
     :func:`cluster`, at most ``capacity`` at a time, in the given order.
@@ -188,13 +224,16 @@ def run_jobs(
     ``on_outcome`` with every :class:`JobOutcome` as it arrives (in the driver). On Ctrl-C
     or SIGTERM the jobs not started are dropped, the running ones cancelled (a
     KeyboardInterrupt in the worker; those that still finish within a grace period are
-    reported as usual), and the report names what did not finish.
+    reported as usual), and the report names what did not finish. A job running longer
+    than ``timeout_s`` [s of wall-clock time] is stopped (its worker killed) and reported
+    as ``failed``, ``timed_out``; the others go on.
     """
     ray = _import_ray()
     remote = _remote()
     search_path = [p for p in (os.getcwd(), *sys.path) if p]
     queue = deque(jobs)
     running: dict[Any, str] = {}
+    started: dict[Any, float] = {}  # when each running job was submitted (monotonic) [s]
     report = RunReport()
     bar = None
     if progress:
@@ -224,14 +263,31 @@ def run_jobs(
                     key, payload = queue.popleft()
                     if on_submit is not None:
                         on_submit(key)
-                    running[remote.remote(fn, payload, search_path)] = key
+                    ref = remote.remote(fn, payload, search_path)
+                    running[ref] = key
+                    started[ref] = time.monotonic()
                 done, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
                 for ref in done:
+                    started.pop(ref, None)
                     outcome = _collect(ray, ref, running.pop(ref))
                     if outcome.status == "interrupted":  # its worker got the terminal's Ctrl-C
                         report.not_finished.append(outcome.key)
                     else:
                         deliver(outcome)
+                if timeout_s is not None:
+                    now = time.monotonic()
+                    for ref in [r for r, t in started.items() if now - t > timeout_s and r in running]:
+                        with contextlib.suppress(Exception):
+                            ray.cancel(ref, force=True)
+                        started.pop(ref)
+                        deliver(
+                            JobOutcome(
+                                running.pop(ref),
+                                "failed",
+                                error=f"timed out: stopped after {timeout_s:g} s (the per-run time limit)",
+                                timed_out=True,
+                            )
+                        )
         except KeyboardInterrupt:
             report.signal = received[0] if received else signal.SIGINT
             report.not_finished.extend(key for key, _ in queue)

@@ -795,6 +795,16 @@ def load_factory(spec: str) -> Callable[[TaskInfo], Controller | None]:
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise UserError(f"--controller {spec}: cannot import {module_name} ({exc})") from None
+    except SystemExit as exc:  # sys.exit() at import: nothing to run, say so
+        raise UserError(
+            f"--controller {spec}: importing {module_name} called sys.exit({exc.code!r})"
+        ) from None
+    except Exception as exc:  # a SyntaxError, or the module raising as it loads
+        text = str(exc).strip().splitlines()
+        raise UserError(
+            f"--controller {spec}: importing {module_name} failed: {type(exc).__name__}"
+            + (f": {text[0]}" if text else "")
+        ) from None
     factory = module
     for part in attr.split("."):
         if not hasattr(factory, part):
