@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from iorac_mj.errors import Interrupted, UserError
+from iorac_mj.errors import Interrupted, SimulationError, UserError, describe_signal
 
 try:  # POSIX only; elsewhere a folder is not locked
     import fcntl
@@ -52,6 +52,10 @@ MAX_SEED = 2**63 - 1
 #: row and a folder: more is a typo rather than a plan, and would fill memory and disk
 #: before the first run ends)
 MAX_RUNS = 100_000
+#: exit code of bad input (an option, a file, a folder): one line on stderr says what
+EXIT_BAD_INPUT = 2
+#: exit code of a run that diverged or failed numerically (one line says where)
+EXIT_DIVERGED = 3
 #: name of the lock file a run holds in its output folder (removed when the run ends)
 LOCK_NAME = ".iorac.lock"
 #: name of MuJoCo's log in a run's output folder
@@ -1042,12 +1046,14 @@ class _StopState:
     stopping = False  # a stop was raised: repeats are ignored while the run winds down
     deferred = 0  # depth of stop_at_safe_points blocks
     pending: int | None = None  # a signal that came inside such a block, not raised yet
+    received: list[int] = []  # every stop signal that came (run_main's exit code follows it)
 
 
 _STOP = _StopState()
 
 
 def _stop_handler(signum: int, frame: Any) -> None:
+    _STOP.received.append(signum)
     if _STOP.stopping:
         return
     if _STOP.deferred:
@@ -1108,7 +1114,7 @@ def stop_signals_raise() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    _STOP.stopping, _STOP.deferred, _STOP.pending = False, 0, None
+    _STOP.stopping, _STOP.deferred, _STOP.pending, _STOP.received = False, 0, None, []
     previous = {}
     for sig in STOP_SIGNALS:
         if signal.getsignal(sig) is not signal.SIG_IGN:
@@ -1133,21 +1139,40 @@ def run_main(
     argv: Sequence[str] | None = None,
     prog: str | None = None,
 ) -> int:
-    """Run ``main(argv)``; user errors become ``<prog>: error: <one line>`` on stderr, exit
-    code 2 (``prog`` defaults to the script's name); a run stopped by SIGINT, SIGTERM or
-    SIGHUP (see :func:`stop_signals_raise`) prints ``<prog>: <why>`` and returns
-    ``128 + signal``; a full disk or exhausted memory is one line too (exit code 1)."""
+    """Run ``main(argv)`` and return its exit code (``prog``, default the script's name,
+    starts every message):
+
+    * :data:`EXIT_BAD_INPUT` (2): bad input, ``<prog>: error: <one line>`` on stderr;
+    * :data:`EXIT_DIVERGED` (3): a run diverged or failed numerically
+      (:class:`~iorac_mj.errors.SimulationError`, a singular matrix, a floating-point
+      error), one line;
+    * ``128 + signal``: stopped by SIGINT, SIGTERM or SIGHUP (see
+      :func:`stop_signals_raise`), ``<prog>: <why>``; also when a signal came but the
+      code it interrupted swallowed it (never 0 after a stop signal);
+    * 1: a full disk or exhausted memory (one line), or ``main``'s own non-zero code.
+    """
     if prog is None:
         prog = Path(sys.argv[0]).stem if sys.argv and sys.argv[0] else "iorac-mj"
     try:
         with stop_signals_raise():
-            return int(main(argv) or 0)
+            code = int(main(argv) or 0)
+            received = list(_STOP.received)
+        if received and code < 128:  # the stop was caught on its way (a library's except)
+            _say(f"{prog}: {describe_signal(received[0])}")
+            return 128 + received[0]
+        return code
+    except SimulationError as exc:
+        _say(f"{prog}: error: {exc}")
+        return EXIT_DIVERGED
+    except (np.linalg.LinAlgError, FloatingPointError) as exc:
+        _say(f"{prog}: error: the computation failed numerically ({type(exc).__name__}: {exc})")
+        return EXIT_DIVERGED
     except UserError as exc:
         _say(f"{prog}: error: {exc}")
-        return 2
+        return EXIT_BAD_INPUT
     except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError) as exc:
         _say(f"{prog}: error: {exc.filename or ''}: {exc.strerror}")
-        return 2
+        return EXIT_BAD_INPUT
     except Interrupted as exc:
         _say(f"{prog}: {exc}")
         return exc.exit_code

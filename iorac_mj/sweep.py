@@ -309,7 +309,7 @@ def run_experiment(job: dict[str, Any]) -> dict[str, Any]:
     if error is None and rc != 0:
         lines = [line for line in errors.getvalue().splitlines() if line.strip()]
         error = lines[-1].split(": error: ", 1)[-1] if lines else f"exit code {rc}"
-    status = "ok" if rc == 0 else "interrupted" if rc == 130 else "failed"
+    status = "ok" if rc == 0 else "interrupted" if rc > 128 else "failed"  # 128 + signal: stopped
     return {"status": status, "error": error, "rc": rc, "wall_s": wall}
 
 

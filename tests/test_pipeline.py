@@ -274,7 +274,8 @@ def test_a_failing_case_leaves_only_complete_files(tmp_path, model_path, capsys)
             if c.topic == "/log"
         ]
     assert logs[-1].startswith("run failed: simulation stopped at t = ")
-    assert study_main(ToyStudy(model_path))(["--blow-up", "--out", str(tmp_path / "b"), "--no-progress"]) == 2
+    # a diverged run: exit code 3 (not 2, bad input's)
+    assert study_main(ToyStudy(model_path))(["--blow-up", "--out", str(tmp_path / "b"), "--no-progress"]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("toy: error: simulation stopped at t = ")
 

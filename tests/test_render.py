@@ -146,7 +146,7 @@ def _replay_error(capsys, argv):
     rc = replay_main(argv)
     err = capsys.readouterr().err
     assert rc == 2
-    assert err.startswith("error: ") and err.count("\n") == 1
+    assert err.startswith("replay: error: ") and err.count("\n") == 1
     return err
 
 
@@ -195,7 +195,7 @@ def test_replay_command_line_exit_code(tmp_path):
         timeout=60,
     )
     assert proc.returncode == 2
-    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+    assert proc.stderr.startswith("replay: error: ") and proc.stderr.count("\n") == 1
     assert not (tmp_path / "x.mp4").exists()
 
 
