@@ -971,7 +971,12 @@ def mujoco_log(path: str | os.PathLike | None) -> Iterator[None]:
     config.logto_file = path is not None
     if path is not None:
         target = Path(path).resolve()
-        config.logfile = os.fspath(target)
+        try:
+            config.logfile = os.fspath(target)
+        except (TypeError, UnicodeError):
+            # a name MuJoCo cannot take (undecodable bytes in the C locale): its errors are
+            # exceptions here anyway, and its warnings reach the file through the handler below
+            config.logto_file = False
         config.logto_console = False
 
         def warning(message: str) -> None:

@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from iorac_mj.environment import check_gl_platform
 from iorac_mj.errors import ConfigError, UserError
 
 
@@ -57,6 +58,7 @@ def ensure_gl_backend() -> str:
     Raises:
         UserError: neither EGL nor OSMesa can be loaded on a headless machine.
     """
+    check_gl_platform()
     from mujoco.rendering.classic import gl_context
 
     if _AUTO_BACKEND is None:  # the user chose MUJOCO_GL, or there is a display
@@ -292,6 +294,7 @@ class VideoRecorder:
         self.camera = camera
         self.shadows, self.reflections = bool(shadows), bool(reflections)
         self.multisampling = None if multisampling is None else check_multisampling(multisampling)
+        check_gl_platform()  # before the run: a backend that cannot start leaves no log behind
         self._writer: VideoWriter | None = None
         self._renderer: OffscreenRenderer | None = None
         #: frames written so far in this run
