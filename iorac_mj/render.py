@@ -195,6 +195,14 @@ def check_output_file(path: str | os.PathLike, what: str = "file") -> Path:
         raise UserError(f"cannot write the {what} {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise UserError(f"cannot write the {what} {path}: folder {folder} is not writable")
+    import tempfile
+
+    try:  # the permission bits do not tell it all (/proc, a read-only mount, root)
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.probe", dir=folder)
+    except OSError as exc:
+        raise UserError(f"cannot write the {what} {path}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
     return path
 
 
@@ -226,7 +234,11 @@ class VideoWriter:
             raise UserError(f"cannot start ffmpeg for {self.path}: {exc}") from None
 
     def write(self, frame: np.ndarray) -> None:
-        self._gen.send(np.ascontiguousarray(frame))
+        try:
+            self._gen.send(np.ascontiguousarray(frame))
+        except OSError as exc:  # ffmpeg ended (a full disk, the file gone): its own lines say why
+            self.abort()
+            raise UserError(f"ffmpeg stopped writing {self.path} ({exc.strerror or exc})") from None
         self.frames += 1
 
     def close(self) -> None:

@@ -118,3 +118,37 @@ def test_tawe_log_replays_with_the_attached_model(study_logs, tmp_path):  # noqa
         == 0
     )
     assert len(_read(out)) == 4  # t = 0, 0.1, 0.2, 0.3 s
+
+
+def test_a_stop_signal_during_replay_is_one_line_and_leaves_no_partial_video(moved_log, monkeypatch, capsys):
+    import os
+    import signal
+    import time
+
+    write = render.VideoWriter.write
+
+    def write_then_stop(self, frame):
+        write(self, frame)
+        os.kill(os.getpid(), signal.SIGTERM)  # as `kill` or a scheduler would, mid-video
+        time.sleep(1)
+
+    monkeypatch.setattr(render.VideoWriter, "write", write_then_stop)
+    out = moved_log / "stopped.mp4"
+    argv = [str(moved_log / "run.mcap"), "--video", str(out), "--width", str(W), "--height", str(H_PX)]
+    assert replay_main([*argv, "--no-progress"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == "replay: stopped by SIGTERM\n"
+    assert not out.exists() and not [p.name for p in moved_log.iterdir() if p.name.endswith(".partial")]
+
+
+def test_a_negative_tolerance_is_refused_as_such(moved_log, capsys):
+    with pytest.raises(SystemExit) as info:
+        replay_main([str(moved_log / "run.mcap"), "--video", str(moved_log / "x.mp4"), "--tolerance", "-1"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1
+    assert "--tolerance: must be a positive number, got -1" in err and "another model" not in err
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc")
+def test_a_video_path_no_file_can_be_made_at_is_one_line_before_rendering(moved_log, capsys):
+    err = _error(capsys, [str(moved_log / "run.mcap"), "--video", "/proc/x.mp4", "--no-progress"])
+    assert "cannot write the video /proc/x.mp4" in err

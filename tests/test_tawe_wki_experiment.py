@@ -70,6 +70,7 @@ def test_runs_are_deterministic(two_runs):
         (["--gamma3", "-1"], "--gamma3"),
         (["--bmflc", "timeless"], "--bmflc"),
         (["--bmflc-frequencies", "1"], "--bmflc-frequencies"),
+        (["--bmflc-frequencies", "10000000"], "--bmflc-frequencies: at most 1001"),
         (["--reference", "does_not_exist.csv"], "reference CSV not found"),
     ],
 )

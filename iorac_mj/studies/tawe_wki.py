@@ -140,6 +140,11 @@ WKI_EXTRAS = (
 # ---------------------------------------------------------------------------------------
 # configuration and signals
 # ---------------------------------------------------------------------------------------
+#: the most BMFLC frequencies (2-7 Hz, 0.005 Hz apart): a finer bank resolves nothing a run
+#: of any length can tell apart, and each frequency costs every tick
+MAX_BMFLC_FREQUENCIES = 1001
+
+
 @dataclass(frozen=True)
 class TaweWkiConfig:
     """Everything that changes the numbers (written into metrics.json)."""
@@ -933,6 +938,12 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             args.bmflc_frequencies = ROBUST_FREQUENCIES_HZ.size if robust_bank else 16
         if args.bmflc_frequencies < 2:
             raise ConfigError(f"--bmflc-frequencies: need at least 2, got {args.bmflc_frequencies}")
+        if args.bmflc_frequencies > MAX_BMFLC_FREQUENCIES:
+            raise ConfigError(
+                f"--bmflc-frequencies: at most {MAX_BMFLC_FREQUENCIES} (the 2-7 Hz bank would be spaced "
+                f"{5.0 / (args.bmflc_frequencies - 1):.2g} Hz apart, far below what a run resolves), "
+                f"got {args.bmflc_frequencies}"
+            )
         adaptation = args.adaptation or ("robust" if robust_bank else "study")
         if args.tremor is not None and args.tremor_model is not None:
             raise ConfigError("--tremor and --tremor-model both give the tremor: choose one")
