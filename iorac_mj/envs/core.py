@@ -25,7 +25,7 @@ randomisation from ``default_rng([seed, 1])`` and the sensor noise from
 from __future__ import annotations
 
 import collections
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -38,6 +38,19 @@ from iorac_mj.interfaces import Controller, Measurement, Plant, Reference, Refer
 
 #: Generator streams of an episode seed: signals (the study's draws), randomisation, noise
 SIGNAL_STREAM, RANDOMIZATION_STREAM, NOISE_STREAM = 0, 1, 2
+
+
+def check_finite_action(action: np.ndarray, names: Sequence[str]) -> None:
+    """Refuse a NaN or infinite action entry (ValueError naming the entries), before
+    anything is applied: MuJoCo would zero a non-finite control silently (Gymnasium) or
+    the step would end in a PhysicsError (dm_control); both environments raise this
+    instead, and the episode goes on with the next, finite, action. A finite action out
+    of its bounds is clipped (documented in each environment)."""
+    a = np.asarray(action, float).ravel()
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        entries = ", ".join(f"[{i}] {names[i] if i < len(names) else '?'} = {float(a[i])}" for i in bad[:8])
+        raise ValueError(f"the action must be finite; not finite: {entries}")
 
 
 def episode_rng(seed: int, stream: int) -> np.random.Generator:

@@ -11,7 +11,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
-from iorac_mj.envs.core import Simulation, TrackingTask
+from iorac_mj.envs.core import Simulation, TrackingTask, check_finite_action
 from iorac_mj.envs.physics import RobotPhysics
 from iorac_mj.errors import ConfigError
 
@@ -22,7 +22,8 @@ class TrackReference(control.Task):
     Every episode draws its episode seed from the task's ``numpy.random.RandomState``
     (dm_control's seeded source of randomness) and starts the simulation there: the
     plant's initial pose at rest, t = 0. Actions are the motor torques [N m] (bounded by
-    the task's torque limits, clipped); observations are the tracking task's (see
+    the task's torque limits, clipped; a NaN or infinite entry raises ``ValueError``
+    naming it before the step, as in the Gymnasium envs); observations are the tracking task's (see
     :meth:`TrackingTask.observation`); the reward is its tracking reward; an episode ends
     with discount 0 when the state diverged (:meth:`TrackingTask.diverged`).
 
@@ -50,6 +51,7 @@ class TrackReference(control.Task):
         physics.simulation.reset(seed)
 
     def before_step(self, action: np.ndarray, physics: RobotPhysics) -> None:
+        check_finite_action(action, self.logic.action_names)  # as the Gymnasium envs: ValueError
         physics.simulation.hold(np.asarray(action, float))
 
     def after_step(self, physics: RobotPhysics) -> None:

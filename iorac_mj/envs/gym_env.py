@@ -6,7 +6,9 @@ Spaces (float32): the action is the motor torque normalised by the torque limits
 torque + ``a ⊙ residual_scale ⊙ torque_limit``, clipped to the limits); the observation
 is the tracking task's observation flattened in its order (names in
 :attr:`TrackingEnv.observation_names`), clipped to its bounds (leaving them ends the
-episode).
+episode). An action entry out of [-1, 1] is clipped; a NaN or infinite entry raises
+``ValueError`` naming it, before anything is applied (the same as the dm_control tasks;
+the episode goes on with the next finite action).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from iorac_mj.envs.core import Simulation, TrackingTask
+from iorac_mj.envs.core import Simulation, TrackingTask, check_finite_action
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.estimation.joint_ekf import JointEKFController
 from iorac_mj.interfaces import Controller, Measurement
@@ -136,6 +138,7 @@ class TrackingEnv(gymnasium.Env):
         a = np.asarray(action, float)
         if a.shape != self.action_space.shape:
             raise ValueError(f"expected an action of shape {self.action_space.shape}, got {a.shape}")
+        check_finite_action(a, task.action_names)  # before the clip, which would turn ±inf into ±1
         a = np.clip(a, -1.0, 1.0)
         terminated = False
         if self.residual:
