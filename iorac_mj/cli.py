@@ -4,15 +4,17 @@
 * :func:`common_parser`: the options every experiment has (--duration, --seed,
   --reference, --out, --overwrite, --progress/--no-progress, --video, --no-mcap).
 * :func:`run_main`: runs an experiment's ``main``; user errors become one line on stderr
-  with exit code 2 (no traceback); SIGINT, SIGTERM and SIGHUP stop the run the way Ctrl-C
-  does (logs finalised, each ending with an error record saying why), exit code
-  128 + signal.
+  with exit code 2 (no traceback), a diverged run exit code 3; SIGINT, SIGTERM and SIGHUP
+  stop the run the way Ctrl-C does (logs finalised, each ending with an error record
+  saying why), exit code 128 + signal.
 * :class:`OutputDir`: the output folder. Used as a context manager it is claimed for the
   run: created (a default folder gets a unique name), locked against a second run
-  (``.iorac.lock``, an ``flock``), refused when it already holds outputs unless
-  ``--overwrite``, and removed again when a failing run leaves nothing in it. Files are
-  written atomically (a unique temporary name in the same folder, then ``os.replace``),
-  so every file in it is complete.
+  (``.iorac.lock``, an ``flock``), given a manifest of the files the run writes
+  (``.iorac-manifest.json``), refused when it already holds files unless ``--overwrite``
+  (which removes exactly the files a manifest lists, docs/safety.md), and removed again
+  when a failing run leaves nothing in it. Files are written atomically (a unique
+  temporary name in the same folder, then ``os.replace``), so every file in it is
+  complete.
 * :func:`mujoco_log`: MuJoCo's own log (``MUJOCO_LOG.TXT``) into the run's folder, never
   into the current one.
 * :func:`format_table`, :func:`print_outputs`: the printed summary.
@@ -164,7 +166,8 @@ def common_parser(
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="replace the outputs of an earlier run in --out (the folder is cleared first)",
+        help="replace the outputs an earlier run recorded in --out (its .iorac-manifest.json); a folder "
+        "holding anything else is refused, nothing else is ever removed (docs/safety.md)",
     )
     bar = p.add_mutually_exclusive_group()
     bar.add_argument(

@@ -43,6 +43,7 @@ the samples not yet checked, so the earliest problem is the one reported.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -243,7 +244,12 @@ class ArrayRecorder:
 # ---------------------------------------------------------------------------------------
 # Divergence checks
 # ---------------------------------------------------------------------------------------
-def _progress_bar(total: int, enabled: bool, desc: str):
+def _progress_bar(total: int, enabled: bool | None, desc: str):
+    if enabled is None:  # by default only on a terminal: in a log file a bar is noise
+        try:
+            enabled = sys.stderr.isatty()
+        except (AttributeError, ValueError):  # closed or replaced stderr
+            enabled = False
     if not enabled:
         return None
     from tqdm import tqdm
@@ -370,7 +376,7 @@ def simulate(
     name: str = "run",
     true_parameters: np.ndarray | None = None,
     options: dict[str, Any] | None = None,
-    progress: bool = True,
+    progress: bool | None = None,
     max_speed: float = 1e3,
     check_every: int = 100,
     observe: Callable[[Measurement], None] | None = None,
@@ -390,6 +396,8 @@ def simulate(
             checked; a block once it is complete). MuJoCo's warnings are checked after
             every step.
         reset: reset plant and controller first (off to continue from a given state).
+        progress: draw a progress bar on stderr (``None``, the default: only when stderr
+            is a terminal).
 
     Raises:
         SimulationError: the state became non-finite or left the sane range, MuJoCo

@@ -535,7 +535,7 @@ def parser() -> cli.OneLineParser:
     p = cli.OneLineParser(
         prog=PROG,
         description="Run one experiment over seeds and a grid of its options on Ray; "
-        "summarise mean and 95 %% confidence interval per grid point.",
+        "summarise mean and 95 % confidence interval per grid point.",  # a description is not %-formatted
         epilog="Options after '--' go to every run. Experiments: " + ", ".join(EXPERIMENTS),
     )
     p.add_argument("experiment", metavar="EXPERIMENT", help="an experiment's short name, e.g. arm4d_link4")

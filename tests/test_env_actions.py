@@ -1,4 +1,4 @@
-"""A non-finite action, in both APIs (docs/environments.md): ``ValueError`` naming the
+"""A non-finite action, in both APIs (docs/safety.md#environments-non-finite-actions): ``ValueError`` naming the
 entries, raised before anything is applied (the episode goes on with the next finite
 action); a finite action out of its bounds is clipped. Gymnasium's checker still passes,
 and an async vector env raises the same error."""

@@ -1,4 +1,4 @@
-"""Distinct exit codes of every command (docs/exit_codes.md): bad input 2, a run that
+"""Distinct exit codes of every command (docs/safety.md#exit-codes): bad input 2, a run that
 diverged or failed numerically 3, stopped by a signal 128 + signal, never 0 after a stop
 signal, also when the code it interrupted swallowed the KeyboardInterrupt."""
 

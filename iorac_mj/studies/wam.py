@@ -67,7 +67,7 @@ from iorac_mj.studies.base import (
 )
 
 NAME = "wam_joint_control"
-DESCRIPTION = __doc__.split("\n")[0]
+DESCRIPTION = " ".join(__doc__.split("\n\n")[0].split())  # the first paragraph, whole sentences
 CONTROLLERS = ("decentralized", "feedforward", "computed_torque", "computed_torque_no_ekf")
 SETTINGS = ("clean", "noisy")
 GAIN_SETS = ("project", "libbarrett")
