@@ -206,6 +206,33 @@ def check_output_file(path: str | os.PathLike, what: str = "file") -> Path:
     return path
 
 
+_FFMPEG_CHECKED: set[str] = set()
+
+
+def check_ffmpeg() -> str:
+    """The ffmpeg executable imageio-ffmpeg uses (``IMAGEIO_FFMPEG_EXE`` or its own),
+    checked once per process to start and answer ``-version``; else a one-line
+    UserError (found before a run, so no failed run's files are left)."""
+    import subprocess
+
+    try:
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception as exc:  # RuntimeError: no ffmpeg found
+        raise UserError(f"--video needs ffmpeg: {str(exc).splitlines()[0] if str(exc) else exc}") from None
+    if exe in _FFMPEG_CHECKED:
+        return exe
+    try:
+        done = subprocess.run([exe, "-version"], capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise UserError(f"--video: cannot run ffmpeg {exe} ({exc})") from None
+    if done.returncode != 0 or b"ffmpeg" not in done.stdout.lower():
+        raise UserError(
+            f"--video: {exe} is not a working ffmpeg (`{exe} -version` failed); set IMAGEIO_FFMPEG_EXE"
+        )
+    _FFMPEG_CHECKED.add(exe)
+    return exe
+
+
 class VideoWriter:
     """An MP4 (H.264, yuv420p) written through imageio-ffmpeg under a temporary (unique) name
     in the target folder; :meth:`close` renames it into place, :meth:`abort` deletes it."""
@@ -248,6 +275,8 @@ class VideoWriter:
         except Exception as exc:
             self.abort()
             raise UserError(f"ffmpeg failed writing {self.path}: {str(exc).splitlines()[0]}") from None
+        if not self.tmp.is_file():  # ffmpeg ended without an error and without a file
+            raise UserError(f"ffmpeg wrote no video for {self.path}")
         os.replace(self.tmp, self.path)
 
     def abort(self) -> None:
@@ -307,6 +336,7 @@ class VideoRecorder:
         self.shadows, self.reflections = bool(shadows), bool(reflections)
         self.multisampling = None if multisampling is None else check_multisampling(multisampling)
         check_gl_platform()  # before the run: a backend that cannot start leaves no log behind
+        check_ffmpeg()
         self._writer: VideoWriter | None = None
         self._renderer: OffscreenRenderer | None = None
         #: frames written so far in this run

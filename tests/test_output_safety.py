@@ -218,3 +218,28 @@ def test_a_benchmark_folder_in_use_is_refused(tmp_path, capsys):
     with cli.OutputDir(tmp_path / "b", kind="bench", program="bench"):
         assert _bench(["--out", str(tmp_path / "b")]) == 2
         assert "output folder in use by another run" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------
+# --video that cannot start: refused before the run, no failed run's log left
+# ---------------------------------------------------------------------------------------
+def test_a_broken_ffmpeg_is_one_line_before_the_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", "/bin/false")
+    out = tmp_path / "out"
+    assert study_main(Arm4DStudy("link34"))(["--duration", "0.2", "--video", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "/bin/false is not a working ffmpeg" in err, err
+    assert not out.exists()
+
+
+def test_a_renderer_that_cannot_start_leaves_no_log(tmp_path, monkeypatch, capsys):
+    from iorac_mj import render
+
+    def no_context(self, *args, **kwargs):
+        raise UserError("cannot create an offscreen renderer (test): no GL here")
+
+    monkeypatch.setattr(render.OffscreenRenderer, "__init__", no_context)
+    out = tmp_path / "out"
+    assert study_main(Arm4DStudy("link34"))(["--duration", "0.2", "--video", "--out", str(out)]) == 2
+    assert "no GL here" in capsys.readouterr().err
+    assert not out.exists()  # the MCAP log had not started: nothing was written

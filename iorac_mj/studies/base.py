@@ -397,6 +397,14 @@ def case_recorders(
     setup = study.log_setup(config, prepared, case)
     stem = case_file_stem(case)
     recorders: list[FileRecorder] = []
+    if video:  # started first: a renderer that cannot start then leaves no MCAP log behind
+        try:
+            from iorac_mj.render import VideoRecorder
+        except ImportError as exc:
+            raise UserError(f"--video needs iorac_mj.render ({exc})") from None
+        recorders.append(
+            VideoRecorder(out.file(f"{stem}.mp4"), camera=setup.camera, multisampling=setup.multisampling)
+        )
     if mcap:
         from iorac_mj.foxglove import McapRecorder
         from iorac_mj.layout import layout_path_for
@@ -414,14 +422,6 @@ def case_recorders(
         for line in setup.log_lines:
             log.log(line, level="info")
         recorders.append(log)
-    if video:
-        try:
-            from iorac_mj.render import VideoRecorder
-        except ImportError as exc:
-            raise UserError(f"--video needs iorac_mj.render ({exc})") from None
-        recorders.append(
-            VideoRecorder(out.file(f"{stem}.mp4"), camera=setup.camera, multisampling=setup.multisampling)
-        )
     return recorders
 
 
