@@ -3,7 +3,7 @@
     python -m iorac_mj.bench [--tasks T1,T2 ...] [--controller MODULE:FACTORY ...]
         [--seeds N] [--quick] [--strap rigid|compliant] [--strap-stiffness KT,KR]
         [--strap-damping BT,BR] [--misalignment DX,DY,DZ,RX,RY,RZ]
-        [--workers N] [--address ADDR] [--no-progress] --out DIR
+        [--workers N] [--address ADDR] [--run-timeout S] [--no-progress] --out DIR
 
 Tasks are :data:`iorac_mj.benchsuite.tasks.TASKS` (default: all); each is scored with its
 baselines (the studies' controllers) and with every ``--controller``: ``FACTORY(task)``
@@ -24,10 +24,13 @@ controller: ``task``, ``controller``, ``baseline``, ``n_seeds``, ``n_failed`` an
 interval of the mean, Student t), ``leaderboard.md`` (a table per task, the best mean of
 each metric in bold) and ``figures/<task>.png``.
 
-A run that fails (e.g. a controller that diverges) is listed with its error and the
-others go on (exit code 1). Ctrl-C/SIGTERM stop cleanly with the leaderboard of what
-finished. Bad input (unknown task, a controller that cannot be imported) is reported
-before anything starts: one line, exit code 2.
+A run that fails (e.g. a controller that diverges, or one still running after
+``--run-timeout`` seconds) is listed with its error and the others go on (exit code 1).
+Ctrl-C/SIGTERM stop cleanly with the leaderboard of what finished. Bad input (unknown
+task, a controller module that fails to import in any way, more than 100000 runs, an
+unreachable ``--address``, an ``--out`` that is not new or empty) is reported before
+anything starts: one line, exit code 2. ``DIR`` is claimed like a run's folder (locked,
+a manifest saying it is a benchmark; docs/safety.md).
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """Sweeps: one experiment over seeds and a grid of its options, on Ray.
 
     python -m iorac_mj.sweep EXPERIMENT --seeds A-B [--grid OPTION=V1,V2 ...] [--workers N]
-        [--address ADDR] [--resume] [--no-progress] --out DIR [-- EXPERIMENT_OPTIONS ...]
+        [--address ADDR] [--run-timeout S] [--resume] [--no-progress] --out DIR
+        [-- EXPERIMENT_OPTIONS ...]
 
 Every combination of a seed and the grid values is one run of the experiment through
 its command-line pipeline (:func:`iorac_mj.studies.base.study_main` with the run's
@@ -9,7 +10,8 @@ arguments ``EXPERIMENT_OPTIONS --OPTION VALUE ... --seed S --out RUN_DIR --no-pr
 so a run's files are those of ``python -m experiments.EXPERIMENT`` with the same
 arguments, byte for byte (metrics.json differs only by its wall times).
 
-Layout of ``DIR``:
+Layout of ``DIR`` (claimed like a run's folder: locked while the sweep runs, its
+``.iorac-manifest.json`` saying it is a sweep of EXPERIMENT, docs/safety.md):
 
 * ``runs/[OPTION=VALUE,...]/seed_S/``: each run's outputs;
 * ``status/…/seed_S.json`` and ``.log``: each finished run's status and printed output;
@@ -23,12 +25,15 @@ Layout of ``DIR``:
   over the sweep;
 * ``figures/``: the distribution over seeds of the main metrics, one box per grid point.
 
-A run that fails (bad input found only at run time, a divergence) is recorded with its
-one-line error and the others go on; the exit code is then 1. ``--resume`` skips the
+A run that fails (bad input found only at run time, a divergence, a run past
+``--run-timeout``) is recorded with its one-line error and the others go on; the exit code
+is then 1. ``--resume`` skips the
 runs that completed. Ctrl-C or SIGTERM stops the sweep: running runs are cancelled and
 their folders removed, the summary covers what finished (exit code 130 or 143). Bad
 sweep input (unknown experiment or option, a value the experiment rejects, an empty
-seed range) is reported before anything starts: one line on stderr, exit code 2.
+seed range, a seed above 2**63 - 1, more than 100000 runs, an unreachable ``--address``, a
+folder that is not a sweep of the same experiment) is reported before anything starts: one
+line on stderr, exit code 2.
 """
 
 from __future__ import annotations
