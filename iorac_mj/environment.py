@@ -16,6 +16,9 @@ working fallback exists it is applied instead:
   when neither can be written (a read-only installation and an unwritable ``HOME``) and
   ``NUMBA_CACHE_DIR`` is not set, it is set to a folder in the system's temporary folder.
 
+A command's Ctrl-C while it is still importing its libraries is one line (exit code 130),
+not a traceback from inside an import.
+
 ``PYOPENGL_PLATFORM`` matters only for rendering: :func:`check_gl_platform` is called
 before a GL context is made (``--video``, replay).
 
@@ -161,14 +164,38 @@ def _project_command() -> str | None:
     return None
 
 
+def _quiet_interrupt(prog: str) -> None:
+    """While a command imports its libraries (before its entry wrapper takes the signals
+    over), Ctrl-C ends it with one line and exit code 130 instead of a traceback from
+    deep inside an import."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return  # ignored (a background job) or someone else's handler
+
+    def stop(signum: int, frame: object) -> None:
+        try:
+            print(f"{prog}: interrupted by the user", file=sys.stderr, flush=True)
+        except (OSError, ValueError):
+            pass
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGINT, stop)
+
+
 def prepare_environment() -> None:
     """Apply the fallbacks and refuse what has none (see the module's docstring)."""
     _fallback_matplotlib_backend()
     _fallback_numba_cache()
+    prog = _project_command()
+    if prog is not None:
+        _quiet_interrupt(prog)
     problems = environment_problems()
     if not problems:
         return
-    prog = _project_command()
     if prog is not None:
         for line in problems:
             print(f"{prog}: error: {line}", file=sys.stderr)

@@ -108,3 +108,19 @@ def test_the_numba_cache_falls_back_to_the_temporary_folder(tmp_path):
     doc = json.loads(res.stdout.strip().splitlines()[-1])
     assert Path(doc["cache"]).parent == temporary and doc["xi"] == [0.0, 2.0]
     assert any(Path(doc["cache"]).rglob("*.nbi"))
+
+
+def test_ctrl_c_while_a_command_imports_is_one_line(capsys):
+    import signal
+    import time
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        environment._quiet_interrupt("replay")
+        with pytest.raises(SystemExit) as info:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)  # as if inside `import mujoco`
+        assert info.value.code == 130
+        assert capsys.readouterr().err == "replay: interrupted by the user\n"
+    finally:
+        signal.signal(signal.SIGINT, previous)
