@@ -490,13 +490,15 @@ class OutputDir:
                 "not replace; choose another --out"
             )
         listed = self._listed_outputs(manifest)
-        foreign = self._foreign_entries(set(listed))
+        foreign, leftovers = self._foreign_entries(set(listed), set(manifest["files"]))
         if foreign:
             raise UserError(
                 f"{self.root}: --overwrite removes only an earlier run's outputs and this folder also "
                 f"holds {len(foreign)} other {'entry' if len(foreign) == 1 else 'entries'} "
                 f"({_list_names(foreign)}); move them or choose another --out"
             )
+        for leftover in leftovers:  # a killed run's temporary files of its listed outputs
+            _remove(leftover)
         stash = self.root / f"{_STASH_PREFIX}{secrets.token_hex(4)}"
         stash.mkdir()
         self._stash = stash
@@ -508,7 +510,7 @@ class OutputDir:
             target.parent.mkdir(parents=True, exist_ok=True)
             os.rename(source, target)
         # the folders the old outputs were in, now empty (e.g. figures/)
-        for rel in sorted({Path(r).parent for r in listed}, key=lambda p: -len(p.parts)):
+        for rel in sorted({Path(r).parent for r in manifest["files"]}, key=lambda p: -len(p.parts)):
             for folder in (rel, *rel.parents):
                 if folder != Path("."):
                     with contextlib.suppress(OSError):
@@ -549,12 +551,21 @@ class OutputDir:
             present.append(rel)
         return present
 
-    def _foreign_entries(self, listed: set[str]) -> list[str]:
-        """Everything in the folder that is not a listed output, the manifest, the lock, a
-        temporary or a folder holding listed outputs (relative names; a folder that holds
-        only foreign entries is named once)."""
-        keep_dirs = {p.as_posix() for rel in listed for p in Path(rel).parents if p != Path(".")}
+    def _foreign_entries(self, listed: set[str], recorded: set[str]) -> tuple[list[str], list[Path]]:
+        """Everything in the folder that is not a listed output (``listed``: present and
+        checked), the manifest, the lock, a temporary, or a folder of the recorded files
+        (``recorded``: every name of the manifest): relative names, a folder holding only
+        foreign entries named once. Also returns the temporary files of recorded names
+        below the top level (a killed run's), which are not foreign."""
+        keep_dirs = {p.as_posix() for rel in recorded for p in Path(rel).parents if p != Path(".")}
+        patterns: dict[str, list[re.Pattern[str]]] = {}
+        for rel in recorded:
+            parent = Path(rel).parent.as_posix()
+            patterns.setdefault("" if parent == "." else f"{parent}/", []).append(
+                _own_temporary(Path(rel).name)
+            )
         foreign: list[str] = []
+        leftovers: list[Path] = []
 
         def walk(folder: Path, prefix: str) -> None:
             for entry in sorted(folder.iterdir()):
@@ -566,10 +577,13 @@ class OutputDir:
                 if rel in keep_dirs and entry.is_dir() and not entry.is_symlink():
                     walk(entry, f"{rel}/")
                     continue
+                if entry.is_file() and any(p.match(entry.name) for p in patterns.get(prefix, ())):
+                    leftovers.append(entry)
+                    continue
                 foreign.append(rel + ("/" if entry.is_dir() and not entry.is_symlink() else ""))
 
         walk(self.root, "")
-        return foreign
+        return foreign, leftovers
 
     def _check_clearable(self, entries: Sequence[Path]) -> None:
         here = self.root.resolve()

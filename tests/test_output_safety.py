@@ -89,10 +89,12 @@ def test_a_killed_runs_files_are_listed_before_they_are_written(tmp_path):
     target = held.file("case.npz")
     assert cli.read_manifest(out)["files"] == {"case.npz": None}  # listed, not yet written
     target.write_bytes(b"half")
+    figure = held.file("figures/x.png")  # its folder made, the figure being written
+    figure.with_name(".x.png.tmpabcd1234").write_bytes(b"half a figure")
     held._release()  # as if killed: the lock goes with the process, nothing else runs
     with cli.OutputDir(out, overwrite=True, program="toy"):
         pass
-    assert not target.exists()
+    assert not target.exists() and not (out / "figures").exists()
 
 
 def test_a_run_folder_inside_another_run_folder_is_refused(run_folder, tmp_path):
