@@ -153,7 +153,11 @@ BAD_INPUT = {
     "identification_1e8": ("tawe_wki", ["--identification", "1e8"], "of memory"),
     "duration_1e8_wam": ("wam_joint_control", ["--duration", "1e8"], "of memory"),
     "duration_1e308": ("arm4d_link34", ["--duration", "1e308"], "far too long"),
-    "bmflc_frequencies_1e8": ("tawe_wki", ["--bmflc-frequencies", "100000000"], "--bmflc-frequencies: at most 1001"),
+    "bmflc_frequencies_1e8": (
+        "tawe_wki",
+        ["--bmflc-frequencies", "100000000"],
+        "--bmflc-frequencies: at most 1001",
+    ),
     "arm4d_controller_twice": ("arm4d_disturbance", ["--controllers", "pd,pd"], "at most once"),
     "csv_not_a_regular_file": ("arm4d_link34", ["--reference", "/dev/null"], "not a regular file"),
     "csv_header_only": ("arm4d_link34", ["--reference", "{header_only}"], "has 0 data rows"),
