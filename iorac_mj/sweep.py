@@ -695,17 +695,24 @@ def _run_sweep(
     report = pool.RunReport()
     if jobs:
         progress = not args.no_progress and sys.stderr.isatty()
-        with pool.cluster(args.workers, args.address) as capacity:
-            report = pool.run_jobs(
-                run_experiment,
-                jobs,
-                capacity=capacity,
-                on_outcome=on_outcome,
-                on_submit=on_submit,
-                progress=progress,
-                desc=args.experiment,
-                timeout_s=args.run_timeout,
-            )
+        entered = False
+        try:
+            with pool.cluster(args.workers, args.address) as capacity:
+                entered = True
+                report = pool.run_jobs(
+                    run_experiment,
+                    jobs,
+                    capacity=capacity,
+                    on_outcome=on_outcome,
+                    on_submit=on_submit,
+                    progress=progress,
+                    desc=args.experiment,
+                    timeout_s=args.run_timeout,
+                )
+        except BaseException:
+            if not entered and not args.resume:  # nothing ran: the new sweep's folder goes
+                (out / "sweep.json").unlink(missing_ok=True)
+            raise
     for rel in report.not_finished:  # cancelled: their partial outputs go
         cli.remove_recorded_outputs(out / by_rel[rel].run_dir)
         (out / "status" / f"{rel}.log").unlink(missing_ok=True)

@@ -118,3 +118,15 @@ def test_a_controller_module_that_fails_to_import_is_one_line(source, message, t
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("bench: error: --controller"), err
     assert not out.exists()
+
+
+def test_a_sweep_whose_cluster_does_not_start_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    def no_cluster(workers=None, address=None):
+        raise UserError("sweeps and benchmarks run on Ray: pip install 'iorac-mj[sweep]'")
+
+    monkeypatch.setattr(pool, "cluster", no_cluster)
+    out = tmp_path / "s"
+    argv = ["arm4d_link4", "--seeds", "0", "--out", str(out), "--", "--duration", "0.2"]
+    assert _exit_code(sweep.main, argv) == 2
+    assert "run on Ray" in capsys.readouterr().err
+    assert not out.exists()
