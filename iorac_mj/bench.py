@@ -3,7 +3,7 @@
     python -m iorac_mj.bench [--tasks T1,T2 ...] [--controller MODULE:FACTORY ...]
         [--seeds N] [--quick] [--strap rigid|compliant] [--strap-stiffness KT,KR]
         [--strap-damping BT,BR] [--misalignment DX,DY,DZ,RX,RY,RZ]
-        [--workers N] [--address ADDR] [--no-progress] --out DIR
+        [--workers N] [--address ADDR] [--run-timeout S] [--no-progress] --out DIR
 
 Tasks are :data:`iorac_mj.benchsuite.tasks.TASKS` (default: all); each is scored with its
 baselines (the studies' controllers) and with every ``--controller``: ``FACTORY(task)``
@@ -24,10 +24,13 @@ controller: ``task``, ``controller``, ``baseline``, ``n_seeds``, ``n_failed`` an
 interval of the mean, Student t), ``leaderboard.md`` (a table per task, the best mean of
 each metric in bold) and ``figures/<task>.png``.
 
-A run that fails (e.g. a controller that diverges) is listed with its error and the
-others go on (exit code 1). Ctrl-C/SIGTERM stop cleanly with the leaderboard of what
-finished. Bad input (unknown task, a controller that cannot be imported) is reported
-before anything starts: one line, exit code 2.
+A run that fails (e.g. a controller that diverges, or one still running after
+``--run-timeout`` seconds) is listed with its error and the others go on (exit code 1).
+Ctrl-C/SIGTERM stop cleanly with the leaderboard of what finished. Bad input (unknown
+task, a controller module that fails to import in any way, more than 100000 runs, an
+unreachable ``--address``, an ``--out`` that is not new or empty) is reported before
+anything starts: one line, exit code 2. ``DIR`` is claimed like a run's folder (locked,
+a manifest saying it is a benchmark; docs/safety.md).
 """
 
 from __future__ import annotations
@@ -97,6 +100,11 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"need at least 1 seed, got {value}")
+    if value > cli.MAX_RUNS:
+        raise argparse.ArgumentTypeError(
+            f"at most {cli.MAX_RUNS} seeds (a benchmark has at most {cli.MAX_RUNS} runs: each keeps a "
+            f"result row in memory and on disk), got {value}"
+        )
     return value
 
 
@@ -347,9 +355,7 @@ def _num(value: Any) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    cli.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -368,12 +374,30 @@ def _bench(argv: Sequence[str] | None) -> int:
         load_factory(spec)  # importable, callable: checked before anything starts
         if any(spec in TASKS[t].baselines for t in tasks):
             raise UserError(f"--controller {spec}: the name of a baseline")
-    out: Path = args.out
-    cli.OutputDir(out).check_writable()
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise UserError(f"{out}: give a new or empty output folder")
-    out.mkdir(parents=True, exist_ok=True)
+    n_runs = sum(len([*TASKS[t].baselines, *controllers]) for t in tasks) * args.seeds
+    if n_runs > cli.MAX_RUNS:
+        raise UserError(
+            f"{n_runs} runs (tasks x controllers x {args.seeds} seeds); a benchmark has at most {cli.MAX_RUNS} "
+            "runs (each keeps a result row in memory and on disk); fewer --seeds or --tasks"
+        )
+    if args.address is not None:
+        pool.check_address(args.address)
+    folder = cli.OutputDir(
+        args.out, kind="bench", program=PROG, refusal_hint="give a new or empty output folder"
+    )
+    with folder:
+        return _run_bench(args, folder, tasks, controllers, attachment)
 
+
+def _run_bench(
+    args: argparse.Namespace,
+    folder: cli.OutputDir,
+    tasks: Sequence[str],
+    controllers: Sequence[str],
+    attachment: Any,
+) -> int:
+    """The benchmark in its claimed folder."""
+    out = folder.root
     jobs = []
     for task_name in tasks:
         task = TASKS[task_name]
@@ -402,9 +426,17 @@ def _bench(argv: Sequence[str] | None) -> int:
     progress = not args.no_progress and sys.stderr.isatty()
     with pool.cluster(args.workers, args.address) as capacity:
         report = pool.run_jobs(
-            run_job, jobs, capacity=capacity, on_outcome=on_outcome, progress=progress, desc=PROG
+            run_job,
+            jobs,
+            capacity=capacity,
+            on_outcome=on_outcome,
+            progress=progress,
+            desc=PROG,
+            timeout_s=args.run_timeout,
         )
     command = rerun_command(args, tasks, controllers)
+    for name in ("results.csv", "leaderboard.json", "leaderboard.md", *(f"figures/{t}.png" for t in tasks)):
+        folder.file(name)
     rows = write_outputs(out, tasks, controllers, args.seeds, args.quick, results, command, attachment)
     failed = {k: r for k, r in results.items() if r["status"] == "failed"}
     print((out / "leaderboard.md").read_text())

@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from iorac_mj.environment import check_gl_platform
 from iorac_mj.errors import ConfigError, UserError
 
 
@@ -57,6 +58,7 @@ def ensure_gl_backend() -> str:
     Raises:
         UserError: neither EGL nor OSMesa can be loaded on a headless machine.
     """
+    check_gl_platform()
     from mujoco.rendering.classic import gl_context
 
     if _AUTO_BACKEND is None:  # the user chose MUJOCO_GL, or there is a display
@@ -193,7 +195,42 @@ def check_output_file(path: str | os.PathLike, what: str = "file") -> Path:
         raise UserError(f"cannot write the {what} {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise UserError(f"cannot write the {what} {path}: folder {folder} is not writable")
+    import tempfile
+
+    try:  # the permission bits do not tell it all (/proc, a read-only mount, root)
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.probe", dir=folder)
+    except OSError as exc:
+        raise UserError(f"cannot write the {what} {path}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
     return path
+
+
+_FFMPEG_CHECKED: set[str] = set()
+
+
+def check_ffmpeg() -> str:
+    """The ffmpeg executable imageio-ffmpeg uses (``IMAGEIO_FFMPEG_EXE`` or its own),
+    checked once per process to start and answer ``-version``; else a one-line
+    UserError (found before a run, so no failed run's files are left)."""
+    import subprocess
+
+    try:
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception as exc:  # RuntimeError: no ffmpeg found
+        raise UserError(f"--video needs ffmpeg: {str(exc).splitlines()[0] if str(exc) else exc}") from None
+    if exe in _FFMPEG_CHECKED:
+        return exe
+    try:
+        done = subprocess.run([exe, "-version"], capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise UserError(f"--video: cannot run ffmpeg {exe} ({exc})") from None
+    if done.returncode != 0 or b"ffmpeg" not in done.stdout.lower():
+        raise UserError(
+            f"--video: {exe} is not a working ffmpeg (`{exe} -version` failed); set IMAGEIO_FFMPEG_EXE"
+        )
+    _FFMPEG_CHECKED.add(exe)
+    return exe
 
 
 class VideoWriter:
@@ -224,7 +261,11 @@ class VideoWriter:
             raise UserError(f"cannot start ffmpeg for {self.path}: {exc}") from None
 
     def write(self, frame: np.ndarray) -> None:
-        self._gen.send(np.ascontiguousarray(frame))
+        try:
+            self._gen.send(np.ascontiguousarray(frame))
+        except OSError as exc:  # ffmpeg ended (a full disk, the file gone): its own lines say why
+            self.abort()
+            raise UserError(f"ffmpeg stopped writing {self.path} ({exc.strerror or exc})") from None
         self.frames += 1
 
     def close(self) -> None:
@@ -234,6 +275,8 @@ class VideoWriter:
         except Exception as exc:
             self.abort()
             raise UserError(f"ffmpeg failed writing {self.path}: {str(exc).splitlines()[0]}") from None
+        if not self.tmp.is_file():  # ffmpeg ended without an error and without a file
+            raise UserError(f"ffmpeg wrote no video for {self.path}")
         os.replace(self.tmp, self.path)
 
     def abort(self) -> None:
@@ -292,6 +335,8 @@ class VideoRecorder:
         self.camera = camera
         self.shadows, self.reflections = bool(shadows), bool(reflections)
         self.multisampling = None if multisampling is None else check_multisampling(multisampling)
+        check_gl_platform()  # before the run: a backend that cannot start leaves no log behind
+        check_ffmpeg()
         self._writer: VideoWriter | None = None
         self._renderer: OffscreenRenderer | None = None
         #: frames written so far in this run

@@ -1,7 +1,8 @@
 """Sweeps: one experiment over seeds and a grid of its options, on Ray.
 
     python -m iorac_mj.sweep EXPERIMENT --seeds A-B [--grid OPTION=V1,V2 ...] [--workers N]
-        [--address ADDR] [--resume] [--no-progress] --out DIR [-- EXPERIMENT_OPTIONS ...]
+        [--address ADDR] [--run-timeout S] [--resume] [--no-progress] --out DIR
+        [-- EXPERIMENT_OPTIONS ...]
 
 Every combination of a seed and the grid values is one run of the experiment through
 its command-line pipeline (:func:`iorac_mj.studies.base.study_main` with the run's
@@ -9,7 +10,8 @@ arguments ``EXPERIMENT_OPTIONS --OPTION VALUE ... --seed S --out RUN_DIR --no-pr
 so a run's files are those of ``python -m experiments.EXPERIMENT`` with the same
 arguments, byte for byte (metrics.json differs only by its wall times).
 
-Layout of ``DIR``:
+Layout of ``DIR`` (claimed like a run's folder: locked while the sweep runs, its
+``.iorac-manifest.json`` saying it is a sweep of EXPERIMENT, docs/safety.md):
 
 * ``runs/[OPTION=VALUE,...]/seed_S/``: each run's outputs;
 * ``status/…/seed_S.json`` and ``.log``: each finished run's status and printed output;
@@ -23,12 +25,15 @@ Layout of ``DIR``:
   over the sweep;
 * ``figures/``: the distribution over seeds of the main metrics, one box per grid point.
 
-A run that fails (bad input found only at run time, a divergence) is recorded with its
-one-line error and the others go on; the exit code is then 1. ``--resume`` skips the
+A run that fails (bad input found only at run time, a divergence, a run past
+``--run-timeout``) is recorded with its one-line error and the others go on; the exit code
+is then 1. ``--resume`` skips the
 runs that completed. Ctrl-C or SIGTERM stops the sweep: running runs are cancelled and
 their folders removed, the summary covers what finished (exit code 130 or 143). Bad
 sweep input (unknown experiment or option, a value the experiment rejects, an empty
-seed range) is reported before anything starts: one line on stderr, exit code 2.
+seed range, a seed above 2**63 - 1, more than 100000 runs, an unreachable ``--address``, a
+folder that is not a sweep of the same experiment) is reported before anything starts: one
+line on stderr, exit code 2.
 """
 
 from __future__ import annotations
@@ -41,7 +46,6 @@ import itertools
 import json
 import math
 import re
-import shutil
 import sys
 import time
 import traceback
@@ -61,14 +65,6 @@ PROG = "sweep"
 #: the experiments a sweep can run (the modules experiments/<name>.py): the scenario
 #: registry's
 EXPERIMENTS = registry.EXPERIMENTS
-EXPERIMENTS = (
-    "arm4d_link4",
-    "arm4d_link34",
-    "arm4d_disturbance",
-    "tawe_no_wki",
-    "tawe_wki",
-    "wam_joint_control",
-)
 #: options the sweep sets itself
 RESERVED = ("seed", "out", "no-progress", "help")
 #: top-level metrics.json keys that are not results
@@ -78,6 +74,9 @@ MAX_FIGURES = 12
 MAIN = re.compile(r"rms|TAE|JAE|reduction", re.IGNORECASE)
 PRIORITY = re.compile(r"power|error", re.IGNORECASE)
 TRUE_WORDS, FALSE_WORDS = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+#: default ``--run-timeout`` [s]: far above the longest default run (a full TAWE-WKI run
+#: takes minutes), so that only a run that hangs reaches it
+DEFAULT_RUN_TIMEOUT_S = 4 * 3600.0
 
 
 # ---------------------------------------------------------------------------------------
@@ -133,11 +132,34 @@ def parse_seeds(text: str) -> range:
     b = int(m.group(2)) if m.group(2) is not None else a
     if b < a:
         raise UserError(f"--seeds {text}: empty seed range ({b} < {a})")
+    if b > cli.MAX_SEED:
+        raise UserError(
+            f"--seeds {text}: a seed is at most 2**63 - 1 = {cli.MAX_SEED} (seeds are stored as int64), got {b}"
+        )
+    if b - a + 1 > cli.MAX_RUNS:
+        raise UserError(
+            f"--seeds {text}: {b - a + 1} seeds; a sweep has at most {cli.MAX_RUNS} runs (each keeps a status "
+            "record, a summary row and a folder); split the range"
+        )
     return range(a, b + 1)
 
 
+def check_run_count(seeds: range, grid: Sequence[GridOption]) -> int:
+    """The number of runs (seeds × grid points), refused (UserError) above
+    :data:`iorac_mj.cli.MAX_RUNS`."""
+    n = len(seeds) * math.prod(len(g.values) for g in grid)
+    if n > cli.MAX_RUNS:
+        raise UserError(
+            f"{n} runs ({len(seeds)} seeds x {n // len(seeds)} grid points); a sweep has at most "
+            f"{cli.MAX_RUNS} runs (each keeps a status record, a summary row and a folder); split the sweep"
+        )
+    return n
+
+
 def parse_grid(entries: Sequence[str], parser: cli.OneLineParser, experiment: str) -> list[GridOption]:
-    """The ``--grid OPTION=V1,V2`` entries, each option checked against the experiment's."""
+    """The ``--grid OPTION=V1,V2`` entries (``OPTION=V1;V2`` when the values hold commas,
+    ``OPTION=V1;`` for one such value), each option checked against the experiment's
+    (every long option of its parser, those of argument groups included)."""
     actions = parser.long_options
     grid: list[GridOption] = []
     for entry in entries:
@@ -153,7 +175,10 @@ def parse_grid(entries: Sequence[str], parser: cli.OneLineParser, experiment: st
             raise UserError(f"--grid {name}: {experiment} has no option --{name} (see its --help)")
         if any(g.name == name for g in grid):
             raise UserError(f"--grid {name}: given twice")
-        values = tuple(v.strip() for v in values_text.split(","))
+        if ";" in values_text:  # values that hold commas themselves (--misalignment DX,DY,...)
+            values = tuple(v.strip() for v in values_text.removesuffix(";").split(";"))
+        else:
+            values = tuple(v.strip() for v in values_text.split(","))
         if not values or any(not v for v in values):
             raise UserError(f"--grid {entry!r}: empty value in the list")
         if len(set(values)) != len(values):
@@ -201,8 +226,10 @@ def validate(experiment: str, runs: Sequence[Run]) -> None:
     study = study_for(experiment)
     checked: set[tuple[tuple[str, str], ...]] = set()
     for run in runs:
+        # a grid point's runs differ only by --seed, every one of them in 0 … MAX_SEED
+        # (parse_seeds checks the whole range): the rest is checked once per grid point
         if run.point in checked:
-            continue  # a grid point's runs differ only by --seed, an int >= 0 for every experiment
+            continue
         checked.add(run.point)
         argv = [*run.argv, "--out", "unused"]
         parser = study_parser(study)
@@ -261,7 +288,7 @@ def run_experiment(job: dict[str, Any]) -> dict[str, Any]:
     if error is None and rc != 0:
         lines = [line for line in errors.getvalue().splitlines() if line.strip()]
         error = lines[-1].split(": error: ", 1)[-1] if lines else f"exit code {rc}"
-    status = "ok" if rc == 0 else "interrupted" if rc == 130 else "failed"
+    status = "ok" if rc == 0 else "interrupted" if rc > 128 else "failed"  # 128 + signal: stopped
     return {"status": status, "error": error, "rc": rc, "wall_s": wall}
 
 
@@ -424,8 +451,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
     import matplotlib.pyplot as plt
 
     folder = out / "figures"
-    if folder.exists():
-        shutil.rmtree(folder)
+    (folder / "distributions.png").unlink(missing_ok=True)  # of an earlier summary; nothing else
 
     def rank(metric: str) -> tuple[int, int]:
         tier = 0 if MAIN.search(metric) else 1 if PRIORITY.search(metric) else 2
@@ -434,7 +460,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
     chosen = sorted(varying, key=rank)[:MAX_FIGURES]
     if not chosen:
         return []
-    folder.mkdir(parents=True)
+    folder.mkdir(parents=True, exist_ok=True)
     labels = [",".join(f"{k}={v}" for k, v in p.items()) or "all runs" for p in points]
     ncol = min(3, len(chosen))
     nrow = math.ceil(len(chosen) / ncol)
@@ -468,9 +494,7 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
 
 def _write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    cli.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -490,7 +514,7 @@ def parser() -> cli.OneLineParser:
     p = cli.OneLineParser(
         prog=PROG,
         description="Run one experiment over seeds and a grid of its options on Ray; "
-        "summarise mean and 95 %% confidence interval per grid point.",
+        "summarise mean and 95 % confidence interval per grid point.",  # a description is not %-formatted
         epilog="Options after '--' go to every run. Experiments: " + ", ".join(EXPERIMENTS),
     )
     p.add_argument("experiment", metavar="EXPERIMENT", help="an experiment's short name, e.g. arm4d_link4")
@@ -500,7 +524,9 @@ def parser() -> cli.OneLineParser:
         action="append",
         default=[],
         metavar="OPTION=V1,V2",
-        help="an experiment option and its values (repeat for a product grid; flags take true,false)",
+        help="an experiment option and its values (repeat for a product grid; flags take true,false; "
+        "values holding commas are separated by ';': misalignment='5,0,0,0,0,0;0,0,0,0,0,0', and one such "
+        "value ends with ';')",
     )
     add_cluster_options(p)
     p.add_argument("--resume", action="store_true", help="continue the sweep in DIR, skipping complete runs")
@@ -524,6 +550,14 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
         metavar="ADDR",
         help="join the Ray cluster at ADDR (HOST:PORT of `ray start --head`; DIR must be on a "
         "filesystem every node sees) instead of starting a local one",
+    )
+    p.add_argument(
+        "--run-timeout",
+        type=cli.positive_float,
+        default=DEFAULT_RUN_TIMEOUT_S,
+        metavar="S",
+        help="wall-clock limit of one run [s]: a run still going then is stopped and recorded as failed "
+        f"(timed out), the others go on (default {DEFAULT_RUN_TIMEOUT_S:g})",
     )
 
 
@@ -551,6 +585,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
 
     grid = parse_grid(args.grid, study_parser(study_for(args.experiment)), args.experiment)
     _check_options(options, grid)
+    check_run_count(seeds, grid)
     runs = plan_runs(seeds, grid, options)
     validate(args.experiment, runs)
 
@@ -561,18 +596,42 @@ def _sweep(argv: Sequence[str] | None) -> int:
         "grid": [[g.name, list(g.values)] for g in grid],
         "options": list(options),
     }
-    _prepare_out(out, spec, args.resume)
+    if args.address is not None:
+        pool.check_address(args.address)
+    folder = cli.OutputDir(
+        out,
+        kind="sweep",
+        program=args.experiment,
+        resume=args.resume,
+        refusal_hint="continue the sweep there with --resume, or give another --out",
+    )
+    with folder:
+        return _run_sweep(args, folder, spec, seeds, grid, options, runs)
+
+
+def _run_sweep(
+    args: argparse.Namespace,
+    folder: cli.OutputDir,
+    spec: dict[str, Any],
+    seeds: range,
+    grid: Sequence[GridOption],
+    options: Sequence[str],
+    runs: Sequence[Run],
+) -> int:
+    """The sweep in its claimed folder."""
+    out = folder.root
+    _prepare_out(folder, spec, args.resume)
     todo = [r for r in runs if not (args.resume and _complete(out, r))]
     skipped = len(runs) - len(todo)
     by_rel = {r.rel: r for r in runs}
 
     def on_submit(rel: str) -> None:
         run = by_rel[rel]
-        for path in (out / run.run_dir, out / "status" / f"{rel}.json"):
-            if path.is_dir():
-                shutil.rmtree(path)  # an incomplete earlier attempt
-            elif path.exists():
-                path.unlink()
+        cli.remove_recorded_outputs(out / run.run_dir)  # an incomplete earlier attempt
+        status = out / "status" / f"{rel}.json"
+        if status.is_file():
+            status.unlink()
+        folder.file(f"status/{rel}.log")  # the worker writes it
 
     def on_outcome(outcome: pool.JobOutcome) -> None:
         run = by_rel[outcome.key]
@@ -580,9 +639,11 @@ def _sweep(argv: Sequence[str] | None) -> int:
         status = result.get("status", outcome.status) if outcome.status == "ok" else outcome.status
         error = result.get("error") if outcome.status == "ok" else outcome.error
         if status == "interrupted":  # its worker got the Ctrl-C: a partial run
-            shutil.rmtree(out / run.run_dir, ignore_errors=True)
+            cli.remove_recorded_outputs(out / run.run_dir)
             (out / "status" / f"{run.rel}.log").unlink(missing_ok=True)
             return
+        if outcome.timed_out:  # its worker was killed: what it wrote is incomplete
+            cli.remove_recorded_outputs(out / run.run_dir)
         record = {
             "run_dir": run.run_dir,
             "seed": run.seed,
@@ -592,7 +653,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
             "error": error,
             "wall_s": result.get("wall_s"),
         }
-        _write_text(out / "status" / f"{run.rel}.json", json.dumps(record, indent=2) + "\n")
+        _write_text(folder.file(f"status/{run.rel}.json"), json.dumps(record, indent=2) + "\n")
 
     jobs = [
         (
@@ -608,19 +669,29 @@ def _sweep(argv: Sequence[str] | None) -> int:
     report = pool.RunReport()
     if jobs:
         progress = not args.no_progress and sys.stderr.isatty()
-        with pool.cluster(args.workers, args.address) as capacity:
-            report = pool.run_jobs(
-                run_experiment,
-                jobs,
-                capacity=capacity,
-                on_outcome=on_outcome,
-                on_submit=on_submit,
-                progress=progress,
-                desc=args.experiment,
-            )
+        entered = False
+        try:
+            with pool.cluster(args.workers, args.address) as capacity:
+                entered = True
+                report = pool.run_jobs(
+                    run_experiment,
+                    jobs,
+                    capacity=capacity,
+                    on_outcome=on_outcome,
+                    on_submit=on_submit,
+                    progress=progress,
+                    desc=args.experiment,
+                    timeout_s=args.run_timeout,
+                )
+        except BaseException:
+            if not entered and not args.resume:  # nothing ran: the new sweep's folder goes
+                (out / "sweep.json").unlink(missing_ok=True)
+            raise
     for rel in report.not_finished:  # cancelled: their partial outputs go
-        shutil.rmtree(out / by_rel[rel].run_dir, ignore_errors=True)
+        cli.remove_recorded_outputs(out / by_rel[rel].run_dir)
         (out / "status" / f"{rel}.log").unlink(missing_ok=True)
+    for name in ("summary.csv", "summary.json", "summary.md", "figures/distributions.png"):
+        folder.file(name)
     doc = write_summary(out, args.experiment, seeds, grid, options, runs)
     print(
         f"{PROG}: {args.experiment}, {len(runs)} runs: {doc['n_ok']} ok, {doc['n_failed']} failed"
@@ -641,20 +712,17 @@ def _complete(out: Path, run: Run) -> bool:
     return bool(record and record.get("status") == "ok" and (out / run.run_dir / "metrics.json").is_file())
 
 
-def _prepare_out(out: Path, spec: dict[str, Any], resume: bool) -> None:
-    """Check that DIR can hold this sweep; write sweep.json."""
-    cli.OutputDir(out).check_writable()
-    spec_file = out / "sweep.json"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: not a folder")
+def _prepare_out(folder: cli.OutputDir, spec: dict[str, Any], resume: bool) -> None:
+    """Check that the claimed folder holds this sweep (``--resume``: the same
+    ``sweep.json``); write sweep.json."""
+    spec_file = folder.root / "sweep.json"
     if resume:
         existing = _read_json(spec_file)
         if existing is not None and existing != spec:
-            raise UserError(f"{out} holds a different sweep ({spec_file}); resume with the same arguments")
-    elif out.exists() and any(out.iterdir()):
-        raise UserError(f"{out} is not empty: continue the sweep there with --resume, or give another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    _write_text(spec_file, json.dumps(spec, indent=2) + "\n")
+            raise UserError(
+                f"{folder.root} holds a different sweep ({spec_file}); resume with the same arguments"
+            )
+    _write_text(folder.file("sweep.json"), json.dumps(spec, indent=2) + "\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

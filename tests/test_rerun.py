@@ -276,7 +276,7 @@ def _error(capsys, argv) -> str:
     rc = replay_main(argv)
     err = capsys.readouterr().err
     assert rc == 2, err
-    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("replay: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
     return err
 
 
@@ -291,7 +291,7 @@ def test_bad_output_and_missing_sdk_are_one_line(converted, tmp_path, capsys, mo
         assert exit_info.value.code == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "--rerun" in err, err
-    assert "input log itself" in _error(capsys, [str(log_path), "--rerun", str(log_path)])
+    assert "that is the input" in _error(capsys, [str(log_path), "--rerun", str(log_path)])
     assert log_path.read_bytes() == before
     assert "is a folder" in _error(capsys, [str(log_path), "--rerun", str(tmp_path)])
     assert "does not exist" in _error(capsys, [str(log_path), "--rerun", str(tmp_path / "no" / "x.rrd")])

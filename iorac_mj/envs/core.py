@@ -41,6 +41,19 @@ from iorac_mj.sim import Run
 SIGNAL_STREAM, RANDOMIZATION_STREAM, NOISE_STREAM = 0, 1, 2
 
 
+def check_finite_action(action: np.ndarray, names: Sequence[str]) -> None:
+    """Refuse a NaN or infinite action entry (ValueError naming the entries), before
+    anything is applied: MuJoCo would zero a non-finite control silently (Gymnasium) or
+    the step would end in a PhysicsError (dm_control); both environments raise this
+    instead, and the episode goes on with the next, finite, action. A finite action out
+    of its bounds is clipped (documented in each environment)."""
+    a = np.asarray(action, float).ravel()
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        entries = ", ".join(f"[{i}] {names[i] if i < len(names) else '?'} = {float(a[i])}" for i in bad[:8])
+        raise ValueError(f"the action must be finite; not finite: {entries}")
+
+
 def episode_rng(seed: int, stream: int) -> np.random.Generator:
     """The Generator of ``stream`` for episode ``seed``: ``default_rng(seed)`` for the
     signals (the Generator the studies draw their reference from for that seed),
