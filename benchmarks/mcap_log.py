@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from iorac_mj import cli  # noqa: E402
+from iorac_mj import runtime  # noqa: E402
 from iorac_mj.studies.base import case_recorders, study_parser  # noqa: E402
 
 
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
 
     study, extra = _study(args.experiment)
     with tempfile.TemporaryDirectory() as tmp:
-        out = cli.OutputDir(Path(tmp) / "out")
+        out = runtime.OutputDir(Path(tmp) / "out")
         options = study_parser(study).parse_args(
             [*extra, "--duration", str(args.duration), "--out", str(out.root), "--no-progress"]
         )

@@ -46,7 +46,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import format_estimate, json_safe, markdown_table, mean_ci
 from iorac_mj.benchsuite.tasks import METRICS, TASKS, load_factory, run_job
@@ -58,8 +58,8 @@ PROG = "bench"
 DEFAULT_SEEDS = 8
 
 
-def parser() -> cli.OneLineParser:
-    p = cli.OneLineParser(
+def parser() -> runtime.OneLineParser:
+    p = runtime.OneLineParser(
         prog=PROG,
         description="Score controllers on the benchmark's tasks over seeds (on Ray) and write a leaderboard.",
         epilog="Tasks: " + ", ".join(TASKS),
@@ -100,9 +100,9 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"need at least 1 seed, got {value}")
-    if value > cli.MAX_RUNS:
+    if value > runtime.MAX_RUNS:
         raise argparse.ArgumentTypeError(
-            f"at most {cli.MAX_RUNS} seeds (a benchmark has at most {cli.MAX_RUNS} runs: each keeps a "
+            f"at most {runtime.MAX_RUNS} seeds (a benchmark has at most {runtime.MAX_RUNS} runs: each keeps a "
             f"result row in memory and on disk), got {value}"
         )
     return value
@@ -296,7 +296,7 @@ def figures(out: Path, rows: Sequence[dict[str, Any]], tasks: Sequence[str]) -> 
         for ax in list(axes.flat)[len(columns) :]:
             ax.axis("off")
         fig.suptitle(f"{task_name}: mean ± 95 % CI over seeds (dots: seeds)", fontsize=10)
-        written.append(cli.save_figure_atomic(fig, out / "figures" / f"{task_name}.png"))
+        written.append(runtime.save_figure_atomic(fig, out / "figures" / f"{task_name}.png"))
     return written
 
 
@@ -355,7 +355,7 @@ def _num(value: Any) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    cli.write_text_atomic(path, text)
+    runtime.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -375,14 +375,14 @@ def _bench(argv: Sequence[str] | None) -> int:
         if any(spec in TASKS[t].baselines for t in tasks):
             raise UserError(f"--controller {spec}: the name of a baseline")
     n_runs = sum(len([*TASKS[t].baselines, *controllers]) for t in tasks) * args.seeds
-    if n_runs > cli.MAX_RUNS:
+    if n_runs > runtime.MAX_RUNS:
         raise UserError(
-            f"{n_runs} runs (tasks x controllers x {args.seeds} seeds); a benchmark has at most {cli.MAX_RUNS} "
+            f"{n_runs} runs (tasks x controllers x {args.seeds} seeds); a benchmark has at most {runtime.MAX_RUNS} "
             "runs (each keeps a result row in memory and on disk); fewer --seeds or --tasks"
         )
     if args.address is not None:
         pool.check_address(args.address)
-    folder = cli.OutputDir(
+    folder = runtime.OutputDir(
         args.out, kind="bench", program=PROG, refusal_hint="give a new or empty output folder"
     )
     with folder:
@@ -391,7 +391,7 @@ def _bench(argv: Sequence[str] | None) -> int:
 
 def _run_bench(
     args: argparse.Namespace,
-    folder: cli.OutputDir,
+    folder: runtime.OutputDir,
     tasks: Sequence[str],
     controllers: Sequence[str],
     attachment: Any,
@@ -468,7 +468,7 @@ def rerun_command(args: argparse.Namespace, tasks: Sequence[str], controllers: S
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m iorac_mj.bench``: bad input → one line on stderr, exit code 2."""
-    return cli.run_main(_bench, argv, prog=PROG)
+    return runtime.run_main(_bench, argv, prog=PROG)
 
 
 if __name__ == "__main__":

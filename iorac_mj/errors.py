@@ -38,7 +38,7 @@ class SimulationError(UserError):
 
 class Interrupted(KeyboardInterrupt):
     """A run stopped by the signal ``signum`` (raised by the handlers that
-    :func:`iorac_mj.cli.run_main` installs).
+    :func:`iorac_mj.runtime.run_main` installs).
 
     ``str()`` says why, in the words a log's closing error record uses: ``"interrupted by
     the user"`` for SIGINT (Ctrl-C), ``"stopped by SIGTERM"`` otherwise.

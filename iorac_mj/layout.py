@@ -389,7 +389,7 @@ def write_layout(log_path: str | os.PathLike, layout_path: str | os.PathLike | N
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m iorac_mj.layout LOG.mcap [--out LAYOUT.json]``: write a log's layout."""
-    from iorac_mj.cli import OneLineParser, refuse_input_as_output, run_main
+    from iorac_mj.runtime import OneLineParser, refuse_input_as_output, run_main
 
     parser = OneLineParser(
         prog="python -m iorac_mj.layout", description="Write the Foxglove layout of an MCAP log."

@@ -46,7 +46,6 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from iorac_mj import render  # first: picks the headless GL backend before mujoco loads it
-from iorac_mj.cli import OneLineParser, positive_float, refuse_input_as_output, run_main  # noqa: E402
 from iorac_mj.errors import UserError
 from iorac_mj.logs import (  # noqa: E402
     METADATA_NAME,
@@ -58,6 +57,7 @@ from iorac_mj.logs import (  # noqa: E402
 from iorac_mj.logs.bulk import MCAP_MAGIC  # noqa: E402
 from iorac_mj.logs.model_archive import ModelArchive, compile_archive  # noqa: E402
 from iorac_mj.paths import resolve_project_path  # noqa: E402
+from iorac_mj.runtime import OneLineParser, positive_float, refuse_input_as_output, run_main  # noqa: E402
 
 
 class PoseLog:

@@ -54,7 +54,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import flatten_metrics, format_estimate, json_safe, markdown_table, mean_ci
 from iorac_mj.errors import UserError
@@ -132,13 +132,13 @@ def parse_seeds(text: str) -> range:
     b = int(m.group(2)) if m.group(2) is not None else a
     if b < a:
         raise UserError(f"--seeds {text}: empty seed range ({b} < {a})")
-    if b > cli.MAX_SEED:
+    if b > runtime.MAX_SEED:
         raise UserError(
-            f"--seeds {text}: a seed is at most 2**63 - 1 = {cli.MAX_SEED} (seeds are stored as int64), got {b}"
+            f"--seeds {text}: a seed is at most 2**63 - 1 = {runtime.MAX_SEED} (seeds are stored as int64), got {b}"
         )
-    if b - a + 1 > cli.MAX_RUNS:
+    if b - a + 1 > runtime.MAX_RUNS:
         raise UserError(
-            f"--seeds {text}: {b - a + 1} seeds; a sweep has at most {cli.MAX_RUNS} runs (each keeps a status "
+            f"--seeds {text}: {b - a + 1} seeds; a sweep has at most {runtime.MAX_RUNS} runs (each keeps a status "
             "record, a summary row and a folder); split the range"
         )
     return range(a, b + 1)
@@ -146,17 +146,17 @@ def parse_seeds(text: str) -> range:
 
 def check_run_count(seeds: range, grid: Sequence[GridOption]) -> int:
     """The number of runs (seeds × grid points), refused (UserError) above
-    :data:`iorac_mj.cli.MAX_RUNS`."""
+    :data:`iorac_mj.runtime.MAX_RUNS`."""
     n = len(seeds) * math.prod(len(g.values) for g in grid)
-    if n > cli.MAX_RUNS:
+    if n > runtime.MAX_RUNS:
         raise UserError(
             f"{n} runs ({len(seeds)} seeds x {n // len(seeds)} grid points); a sweep has at most "
-            f"{cli.MAX_RUNS} runs (each keeps a status record, a summary row and a folder); split the sweep"
+            f"{runtime.MAX_RUNS} runs (each keeps a status record, a summary row and a folder); split the sweep"
         )
     return n
 
 
-def parse_grid(entries: Sequence[str], parser: cli.OneLineParser, experiment: str) -> list[GridOption]:
+def parse_grid(entries: Sequence[str], parser: runtime.OneLineParser, experiment: str) -> list[GridOption]:
     """The ``--grid OPTION=V1,V2`` entries (``OPTION=V1;V2`` when the values hold commas,
     ``OPTION=V1;`` for one such value), each option checked against the experiment's
     (every long option of its parser, those of argument groups included)."""
@@ -488,13 +488,13 @@ def _figures(out: Path, rows, varying: Sequence[str], points: Sequence[dict[str,
         ax.axis("off")
     fig.suptitle("distribution over the seeds, per grid point", fontsize=10)
     path = folder / "distributions.png"
-    cli.save_figure_atomic(fig, path)
+    runtime.save_figure_atomic(fig, path)
     return [str(path.relative_to(out))]
 
 
 def _write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    cli.write_text_atomic(path, text)
+    runtime.write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------------------------
@@ -510,8 +510,8 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def parser() -> cli.OneLineParser:
-    p = cli.OneLineParser(
+def parser() -> runtime.OneLineParser:
+    p = runtime.OneLineParser(
         prog=PROG,
         description="Run one experiment over seeds and a grid of its options on Ray; "
         "summarise mean and 95 % confidence interval per grid point.",  # a description is not %-formatted
@@ -553,7 +553,7 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--run-timeout",
-        type=cli.positive_float,
+        type=runtime.positive_float,
         default=DEFAULT_RUN_TIMEOUT_S,
         metavar="S",
         help="wall-clock limit of one run [s]: a run still going then is stopped and recorded as failed "
@@ -598,7 +598,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
     }
     if args.address is not None:
         pool.check_address(args.address)
-    folder = cli.OutputDir(
+    folder = runtime.OutputDir(
         out,
         kind="sweep",
         program=args.experiment,
@@ -611,7 +611,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
 
 def _run_sweep(
     args: argparse.Namespace,
-    folder: cli.OutputDir,
+    folder: runtime.OutputDir,
     spec: dict[str, Any],
     seeds: range,
     grid: Sequence[GridOption],
@@ -627,7 +627,7 @@ def _run_sweep(
 
     def on_submit(rel: str) -> None:
         run = by_rel[rel]
-        cli.remove_recorded_outputs(out / run.run_dir)  # an incomplete earlier attempt
+        runtime.remove_recorded_outputs(out / run.run_dir)  # an incomplete earlier attempt
         status = out / "status" / f"{rel}.json"
         if status.is_file():
             status.unlink()
@@ -639,11 +639,11 @@ def _run_sweep(
         status = result.get("status", outcome.status) if outcome.status == "ok" else outcome.status
         error = result.get("error") if outcome.status == "ok" else outcome.error
         if status == "interrupted":  # its worker got the Ctrl-C: a partial run
-            cli.remove_recorded_outputs(out / run.run_dir)
+            runtime.remove_recorded_outputs(out / run.run_dir)
             (out / "status" / f"{run.rel}.log").unlink(missing_ok=True)
             return
         if outcome.timed_out:  # its worker was killed: what it wrote is incomplete
-            cli.remove_recorded_outputs(out / run.run_dir)
+            runtime.remove_recorded_outputs(out / run.run_dir)
         record = {
             "run_dir": run.run_dir,
             "seed": run.seed,
@@ -688,7 +688,7 @@ def _run_sweep(
                 (out / "sweep.json").unlink(missing_ok=True)
             raise
     for rel in report.not_finished:  # cancelled: their partial outputs go
-        cli.remove_recorded_outputs(out / by_rel[rel].run_dir)
+        runtime.remove_recorded_outputs(out / by_rel[rel].run_dir)
         (out / "status" / f"{rel}.log").unlink(missing_ok=True)
     for name in ("summary.csv", "summary.json", "summary.md", "figures/distributions.png"):
         folder.file(name)
@@ -712,7 +712,7 @@ def _complete(out: Path, run: Run) -> bool:
     return bool(record and record.get("status") == "ok" and (out / run.run_dir / "metrics.json").is_file())
 
 
-def _prepare_out(folder: cli.OutputDir, spec: dict[str, Any], resume: bool) -> None:
+def _prepare_out(folder: runtime.OutputDir, spec: dict[str, Any], resume: bool) -> None:
     """Check that the claimed folder holds this sweep (``--resume``: the same
     ``sweep.json``); write sweep.json."""
     spec_file = folder.root / "sweep.json"
@@ -727,7 +727,7 @@ def _prepare_out(folder: cli.OutputDir, spec: dict[str, Any], resume: bool) -> N
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m iorac_mj.sweep``: bad input → one line on stderr, exit code 2."""
-    return cli.run_main(_sweep, argv, prog=PROG)
+    return runtime.run_main(_sweep, argv, prog=PROG)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.studies.base import case_recorders, study_parser
 
 #: name -> (study factory, options, case)
@@ -47,7 +47,7 @@ def run_case_log(name: str, folder: Path) -> tuple[Path, dict[str, np.ndarray], 
     """Run one case; returns its log, its arrays and the plant's model."""
     kind, options, case = RUNS[name]
     study = _study(kind)
-    out = cli.OutputDir(folder)
+    out = runtime.OutputDir(folder)
     config = study.configure(
         study_parser(study).parse_args([*options, "--out", str(folder), "--no-progress"])
     )

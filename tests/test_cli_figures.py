@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 from matplotlib.axes import Axes  # noqa: E402
 from mpl_toolkits.mplot3d import Axes3D  # noqa: E402
 
-from iorac_mj import cli  # noqa: E402
+from iorac_mj import runtime  # noqa: E402
 from iorac_mj.studies import wam as wam_study  # noqa: E402
 from iorac_mj.studies.arm4d import Arm4DStudy  # noqa: E402
 from iorac_mj.studies.base import run_study  # noqa: E402
@@ -107,13 +107,13 @@ def check_figure(fig, name: str) -> list[str]:
 @pytest.mark.parametrize("experiment", list(RUNS))
 def test_figures_fit_the_run_have_units_and_legends_beside(experiment, tmp_path, monkeypatch):
     found: dict[str, list[str]] = {}
-    save = cli.save_figure_atomic
+    save = runtime.save_figure_atomic
 
     def checked_save(fig, path, *args, **kwargs):
         found[str(path)] = check_figure(fig, path.name)
         return save(fig, path, *args, **kwargs)
 
-    monkeypatch.setattr(cli, "save_figure_atomic", checked_save)
+    monkeypatch.setattr(runtime, "save_figure_atomic", checked_save)
     monkeypatch.setattr(wam_study, "save_figure_atomic", checked_save)
     make, argv = RUNS[experiment]
     out = tmp_path / "out"

@@ -29,7 +29,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.errors import Interrupted, UserError
 from iorac_mj.paths import STL_DIR
 from iorac_mj.robots.tawe.model import CAD_MESHES
@@ -335,8 +335,8 @@ def test_signal_stops_the_run_with_a_valid_log(stopped_runs, sig):
     assert res.stderr.splitlines() == [f"arm4d_link34: {STOPS[sig]}"]
     # the log is complete (summary, footer) and its last record says why it ended
     # the log and its layout; no npz, lock or temporary
-    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, "iorac.layout.json", "iorac.mcap"]
-    assert sorted(cli.read_manifest(out)["files"]) == ["iorac.layout.json", "iorac.mcap"]
+    assert sorted(p.name for p in out.iterdir()) == [runtime.MANIFEST_NAME, "iorac.layout.json", "iorac.mcap"]
+    assert sorted(runtime.read_manifest(out)["files"]) == ["iorac.layout.json", "iorac.mcap"]
     logs = _log_messages(out / "iorac.mcap")
     level, text = logs[-1]
     assert level == 4 and text.startswith(f"run failed: {STOPS[sig]} at t = "), logs[-1]  # 4: ERROR
@@ -345,7 +345,7 @@ def test_signal_stops_the_run_with_a_valid_log(stopped_runs, sig):
 
 def test_stop_signals_raise_interrupted_once_and_restore_the_handlers():
     before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(Interrupted) as info, cli.stop_signals_raise():
+    with pytest.raises(Interrupted) as info, runtime.stop_signals_raise():
         try:
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(1)
@@ -358,27 +358,27 @@ def test_stop_signals_raise_interrupted_once_and_restore_the_handlers():
 
 
 def test_inside_a_run_the_stop_waits_for_the_next_sample():
-    stop = cli.StopAtNextSample()
-    with pytest.raises(Interrupted) as info, cli.stop_signals_raise():
-        with cli.stop_at_safe_points():
+    stop = runtime.StopAtNextSample()
+    with pytest.raises(Interrupted) as info, runtime.stop_signals_raise():
+        with runtime.stop_at_safe_points():
             os.kill(os.getpid(), signal.SIGHUP)
             time.sleep(0.05)  # not interrupted here (a log writer could be mid-record)
             reached = True
             stop.record(None)  # the next sample: raised here
         reached = False
     assert reached and info.value.signum == signal.SIGHUP
-    with pytest.raises(Interrupted), cli.stop_signals_raise(), cli.stop_at_safe_points():
+    with pytest.raises(Interrupted), runtime.stop_signals_raise(), runtime.stop_at_safe_points():
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.05)
     # ... or, with no sample left, when the block ends (above); without a signal: nothing
-    with cli.stop_signals_raise(), cli.stop_at_safe_points():
+    with runtime.stop_signals_raise(), runtime.stop_at_safe_points():
         stop.record(None)
 
 
 def test_an_ignored_signal_stays_ignored():
     previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)  # as under nohup
     try:
-        with cli.stop_signals_raise():
+        with runtime.stop_signals_raise():
             assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
             os.kill(os.getpid(), signal.SIGHUP)
             time.sleep(0.05)
@@ -392,7 +392,7 @@ def test_an_ignored_signal_stays_ignored():
 def test_two_runs_into_one_folder_one_is_refused(tmp_path):
     out = tmp_path / "shared"
     first = _popen("arm4d_link34", ["--duration", "20", "--seed", "1", "--out", str(out)], tmp_path)
-    lock = out / cli.LOCK_NAME
+    lock = out / runtime.LOCK_NAME
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and first.poll() is None:
         if lock.is_file() and lock.read_text().strip() == str(first.pid):
@@ -415,7 +415,7 @@ def test_two_runs_into_one_folder_one_is_refused(tmp_path):
     assert first.returncode == 0, stderr
     # the first run's outputs, intact and consistent: its seed everywhere, nothing else
     assert sorted(p.name for p in out.iterdir()) == [
-        cli.MANIFEST_NAME,
+        runtime.MANIFEST_NAME,
         "figures",
         "iorac.layout.json",
         "iorac.mcap",
@@ -444,7 +444,7 @@ def test_a_folder_holding_outputs_is_refused_unless_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
     assert _arm4d(["--seed", "1", "--out", str(out)]) == 0
     before = _snapshot(out)
-    assert sorted(before) == [cli.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
+    assert sorted(before) == [runtime.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
     capsys.readouterr()
     assert _arm4d(["--seed", "2", "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -453,7 +453,7 @@ def test_a_folder_holding_outputs_is_refused_unless_overwrite(tmp_path, capsys):
     # --overwrite replaces the files the earlier run recorded
     assert _arm4d(["--seed", "2", "--overwrite", "--out", str(out)]) == 0
     after = _snapshot(out)
-    assert sorted(after) == [cli.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
+    assert sorted(after) == [runtime.MANIFEST_NAME, "figures/link34.png", "iorac.npz", "metrics.json"]
     assert json.loads(after["metrics.json"])["config"]["seed"] == 2
     assert after["iorac.npz"] != before["iorac.npz"]
 
@@ -466,7 +466,7 @@ def test_overwrite_with_bad_input_keeps_the_old_outputs(tmp_path, capsys):
     assert _arm4d(["--overwrite", "--reference", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert _snapshot(out) == before and sorted(p.name for p in out.iterdir()) == sorted(
-        [cli.MANIFEST_NAME, "figures", "iorac.npz", "metrics.json"]
+        [runtime.MANIFEST_NAME, "figures", "iorac.npz", "metrics.json"]
     )
 
 
@@ -491,7 +491,7 @@ def test_overwrite_refuses_a_folder_that_is_not_a_run_folder(tmp_path, capsys, m
 
 def test_default_folders_never_collide(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(cli, "default_out_dir", lambda name: Path("runs") / name / "20240101-000000")
+    monkeypatch.setattr(runtime, "default_out_dir", lambda name: Path("runs") / name / "20240101-000000")
     assert _arm4d([]) == 0 and _arm4d(["--seed", "1"]) == 0
     runs = tmp_path / "runs" / "arm4d_link34"
     assert sorted(p.name for p in runs.iterdir()) == ["20240101-000000", "20240101-000000-2"]
@@ -507,7 +507,7 @@ def test_a_users_hidden_file_is_not_a_leftover(tmp_path):
     out.mkdir()
     (out / ".notes.tmp").write_text("mine")
     with pytest.raises(UserError, match=r"already holds 1 entry \(\.notes\.tmp\)"):
-        cli.OutputDir(out).claim()
+        runtime.OutputDir(out).claim()
     assert (out / ".notes.tmp").read_text() == "mine"
 
 
@@ -516,17 +516,17 @@ def test_output_dir_lock_and_stale_leftovers(tmp_path):
     out.mkdir()
     (out / ".iorac.mcap.123-abc.partial").write_bytes(b"left by kill -9")
     (out / ".metrics.json.tmpa1b2c3d4").write_bytes(b"")  # as tempfile.mkstemp names it
-    with cli.OutputDir(out) as held:
+    with runtime.OutputDir(out) as held:
         # leftovers removed; the manifest (nothing written yet) and the lock
-        assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, cli.LOCK_NAME]
+        assert sorted(p.name for p in out.iterdir()) == [runtime.MANIFEST_NAME, runtime.LOCK_NAME]
         with pytest.raises(UserError, match="in use by another run"):
-            cli.OutputDir(out).claim()
-        held.add(cli.write_json_atomic(held.file("metrics.json"), {"a": 1}))
-    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME, "metrics.json"]  # lock gone
-    with cli.OutputDir(out, overwrite=True):
+            runtime.OutputDir(out).claim()
+        held.add(runtime.write_json_atomic(held.file("metrics.json"), {"a": 1}))
+    assert sorted(p.name for p in out.iterdir()) == [runtime.MANIFEST_NAME, "metrics.json"]  # lock gone
+    with runtime.OutputDir(out, overwrite=True):
         pass  # claimable again; the block ended without error: the old outputs are replaced
-    assert sorted(p.name for p in out.iterdir()) == [cli.MANIFEST_NAME]
-    assert cli.read_manifest(out)["files"] == {}
+    assert sorted(p.name for p in out.iterdir()) == [runtime.MANIFEST_NAME]
+    assert runtime.read_manifest(out)["files"] == {}
 
 
 # ---------------------------------------------------------------------------------------
@@ -559,7 +559,7 @@ def test_strict_document_nulls_undefined_values_with_the_reason():
 
 def test_json_writer_refuses_nan(tmp_path):
     with pytest.raises(ValueError):
-        cli.write_json_atomic(tmp_path / "never.json", {"x": math.nan})
+        runtime.write_json_atomic(tmp_path / "never.json", {"x": math.nan})
     assert list(tmp_path.iterdir()) == []
 
 
@@ -618,7 +618,7 @@ def test_mujoco_log_goes_to_the_run_folder_and_metrics_are_strict(
         mujoco.set_mju_user_warning(before)
     assert heard == []
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
-    assert "Nan, Inf or huge value in QVEL" in (out / cli.MUJOCO_LOG_NAME).read_text()
+    assert "Nan, Inf or huge value in QVEL" in (out / runtime.MUJOCO_LOG_NAME).read_text()
     captured = capsys.readouterr()
     assert "MUJOCO_LOG.TXT" in captured.out and "WARNING" not in captured.err  # listed, not printed
     doc = _strict_load((out / "metrics.json").read_text())
@@ -648,11 +648,11 @@ def test_progress_bar_only_on_a_terminal_unless_asked(tmp_path, capsys, monkeypa
         assert _arm4d(["--out", str(out)] + ([flag] if flag else [])) == 0
         err = capsys.readouterr().err  # a captured stderr: not a terminal
         assert ("arm4d link34 iorac:" in err and "step/s" in err) == drawn, (flag, err)
-    args = cli.common_parser("x", "", 1.0).parse_args([])
+    args = runtime.common_parser("x", "", 1.0).parse_args([])
 
     class Terminal:
         def isatty(self) -> bool:
             return True
 
     monkeypatch.setattr(sys, "stderr", Terminal())
-    assert cli.progress_enabled(args)
+    assert runtime.progress_enabled(args)

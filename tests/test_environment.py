@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from iorac_mj import cli, environment
+from iorac_mj import environment, runtime
 from iorac_mj.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,7 +60,7 @@ def test_an_unknown_matplotlib_backend_falls_back_to_files(tmp_path):
     )
     assert res.returncode == 0, res.stderr[-2000:]
     assert (out / "figures" / "link34.png").stat().st_size > 1000
-    assert sorted(cli.read_manifest(out)["files"]) == [
+    assert sorted(runtime.read_manifest(out)["files"]) == [
         "figures/link34.png",
         "iorac.layout.json",
         "iorac.mcap",

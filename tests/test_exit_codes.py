@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.errors import SimulationError, UserError
 
 
@@ -35,7 +35,7 @@ def _raises(exc: BaseException):
     ],
 )
 def test_bad_input_and_divergence_have_their_own_codes(exc, code, text, capsys):
-    assert cli.run_main(_raises(exc), [], prog="prog") == code
+    assert runtime.run_main(_raises(exc), [], prog="prog") == code
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(text), err
 
@@ -52,7 +52,7 @@ def test_a_signal_swallowed_on_its_way_still_gives_128_plus_signal(capsys):
             pass  # swallowed, as a library might
         return 0
 
-    assert cli.run_main(main, [], prog="prog") == 128 + signal.SIGTERM
+    assert runtime.run_main(main, [], prog="prog") == 128 + signal.SIGTERM
     assert capsys.readouterr().err == "prog: stopped by SIGTERM\n"
     # and without a signal: main's code
-    assert cli.run_main(lambda argv: 0, [], prog="prog") == 0
+    assert runtime.run_main(lambda argv: 0, [], prog="prog") == 0

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.errors import UserError
 from iorac_mj.layout import main as layout_main
 from iorac_mj.studies.arm4d import Arm4DStudy
@@ -51,13 +51,13 @@ def test_overwrite_refuses_a_run_folder_holding_the_users_files(run_folder, caps
 
 
 def test_overwrite_removes_exactly_the_recorded_files(run_folder):
-    listed = set(cli.read_manifest(run_folder)["files"])
+    listed = set(runtime.read_manifest(run_folder)["files"])
     assert listed == {"figures/link34.png", "iorac.npz", "metrics.json"}
     assert _arm4d(["--seed", "1", "--video", "--overwrite", "--out", str(run_folder)]) == 0
     # the --video run's file is recorded too, so a later --overwrite (without video) clears it
-    assert "iorac.mp4" in cli.read_manifest(run_folder)["files"]
+    assert "iorac.mp4" in runtime.read_manifest(run_folder)["files"]
     assert _arm4d(["--seed", "2", "--overwrite", "--out", str(run_folder)]) == 0
-    assert sorted(_snapshot(run_folder)) == sorted([cli.MANIFEST_NAME, *listed])
+    assert sorted(_snapshot(run_folder)) == sorted([runtime.MANIFEST_NAME, *listed])
     assert json.loads((run_folder / "metrics.json").read_text())["config"]["seed"] == 2
 
 
@@ -73,7 +73,7 @@ def test_overwrite_refuses_a_changed_output(run_folder, capsys):
 
 def test_overwrite_never_clears_a_folder_without_a_manifest(run_folder, capsys):
     """A folder of an older version (its outputs, no manifest): refused, nothing removed."""
-    (run_folder / cli.MANIFEST_NAME).unlink()
+    (run_folder / runtime.MANIFEST_NAME).unlink()
     before = _snapshot(run_folder)
     capsys.readouterr()
     assert _arm4d(["--overwrite", "--out", str(run_folder)]) == 2
@@ -84,41 +84,41 @@ def test_overwrite_never_clears_a_folder_without_a_manifest(run_folder, capsys):
 
 def test_a_killed_runs_files_are_listed_before_they_are_written(tmp_path):
     out = tmp_path / "out"
-    held = cli.OutputDir(out, program="toy")
+    held = runtime.OutputDir(out, program="toy")
     held.claim()
     target = held.file("case.npz")
-    assert cli.read_manifest(out)["files"] == {"case.npz": None}  # listed, not yet written
+    assert runtime.read_manifest(out)["files"] == {"case.npz": None}  # listed, not yet written
     target.write_bytes(b"half")
     figure = held.file("figures/x.png")  # its folder made, the figure being written
     figure.with_name(".x.png.tmpabcd1234").write_bytes(b"half a figure")
     held._release()  # as if killed: the lock goes with the process, nothing else runs
-    with cli.OutputDir(out, overwrite=True, program="toy"):
+    with runtime.OutputDir(out, overwrite=True, program="toy"):
         pass
     assert not target.exists() and not (out / "figures").exists()
 
 
 def test_a_run_folder_inside_another_run_folder_is_refused(run_folder, tmp_path):
     with pytest.raises(UserError, match=r"inside the output folder of a run of arm4d_link34"):
-        cli.OutputDir(run_folder / "sub").claim()
+        runtime.OutputDir(run_folder / "sub").claim()
     assert not (run_folder / "sub").exists()
-    running = cli.OutputDir(tmp_path / "running", program="toy")
+    running = runtime.OutputDir(tmp_path / "running", program="toy")
     with running, pytest.raises(UserError, match="inside the output folder of a run of toy"):
-        cli.OutputDir(tmp_path / "running" / "deeper" / "sub").claim()
+        runtime.OutputDir(tmp_path / "running" / "deeper" / "sub").claim()
 
 
 def test_clean_up_removes_only_the_runs_own_temporary_files(tmp_path):
     """A sweep's folder holds its runs' folders: the sweep's clean-up leaves their
     temporary files (a run still writing) alone, and removes its own."""
-    sweep = cli.OutputDir(tmp_path / "sweep", kind="sweep", program="arm4d_link4")
+    sweep = runtime.OutputDir(tmp_path / "sweep", kind="sweep", program="arm4d_link4")
     with sweep:
-        with cli.OutputDir(tmp_path / "sweep" / "runs" / "seed_0", program="arm4d_link4") as run:
+        with runtime.OutputDir(tmp_path / "sweep" / "runs" / "seed_0", program="arm4d_link4") as run:
             writing = run.file("iorac.mcap").with_name(".iorac.mcap.123-abcd.partial")
             writing.write_bytes(b"being written")
             own = sweep.file("summary.csv").with_name(".summary.csv.tmpabcd1234")
             own.write_bytes(b"")
             sweep.file("summary.csv").write_text("a\n")
         # the run ended, the sweep goes on; a second run is still writing
-        with cli.OutputDir(tmp_path / "sweep" / "runs" / "seed_1", program="arm4d_link4") as second:
+        with runtime.OutputDir(tmp_path / "sweep" / "runs" / "seed_1", program="arm4d_link4") as second:
             other = second.file("iorac.npz").with_name(".iorac.npz.tmpzz99zz99")
             other.write_bytes(b"being written")
             sweep.__exit__(None, None, None)
@@ -133,19 +133,19 @@ def test_a_failed_run_that_wrote_nothing_leaves_no_folder_and_no_manifest(tmp_pa
 
 
 def test_resume_continues_only_the_same_kind_and_program(tmp_path):
-    with cli.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4") as s:
+    with runtime.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4") as s:
         s.file("sweep.json").write_text("{}")
-    with cli.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4", resume=True) as s:
+    with runtime.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4", resume=True) as s:
         s.file("summary.csv").write_text("a\n")
-    assert sorted(cli.read_manifest(tmp_path / "s")["files"]) == ["summary.csv", "sweep.json"]
+    assert sorted(runtime.read_manifest(tmp_path / "s")["files"]) == ["summary.csv", "sweep.json"]
     with pytest.raises(
         UserError, match="holds the outputs of a sweep of arm4d_link4, not of a sweep of tawe_wki"
     ):
-        cli.OutputDir(tmp_path / "s", kind="sweep", program="tawe_wki", resume=True).claim()
+        runtime.OutputDir(tmp_path / "s", kind="sweep", program="tawe_wki", resume=True).claim()
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "a.txt").write_text("mine")
     with pytest.raises(UserError, match="no record of a sweep of arm4d_link4 to continue"):
-        cli.OutputDir(tmp_path / "notes", kind="sweep", program="arm4d_link4", resume=True).claim()
+        runtime.OutputDir(tmp_path / "notes", kind="sweep", program="arm4d_link4", resume=True).claim()
 
 
 def test_layout_refuses_to_write_over_its_log(tmp_path, capsys):
@@ -188,7 +188,7 @@ def _bench(argv: list[str]) -> int:
 
 def test_a_sweep_folder_in_use_is_refused(tmp_path, capsys):
     """Two ``sweep --resume`` into one folder: the second is refused (one line, exit 2)."""
-    held = cli.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4")
+    held = runtime.OutputDir(tmp_path / "s", kind="sweep", program="arm4d_link4")
     with held:
         held.file("sweep.json").write_text("{}")
         before = _snapshot(tmp_path / "s")
@@ -217,7 +217,7 @@ def test_a_sweep_or_benchmark_into_a_run_folder_is_refused(run_folder, capsys):
 
 
 def test_a_benchmark_folder_in_use_is_refused(tmp_path, capsys):
-    with cli.OutputDir(tmp_path / "b", kind="bench", program="bench"):
+    with runtime.OutputDir(tmp_path / "b", kind="bench", program="bench"):
         assert _bench(["--out", str(tmp_path / "b")]) == 2
         assert "output folder in use by another run" in capsys.readouterr().err
 

@@ -25,7 +25,7 @@ from _twolink import AdaptivePD, TwoLinkPlant, sine_reference, write_model
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.errors import ConfigError, SimulationError
 from iorac_mj.logs import ReferencePointMarker, SiteMarkers
 from iorac_mj.sim import ArrayRecorder, Recorder, Reference, simulate
@@ -89,7 +89,7 @@ class ToyStudy(Study[ToyConfig, Reference]):
             raise ConfigError(f"--scale must be positive, got {args.scale:g}")
         return ToyConfig(args.duration, args.scale, args.blow_up, args.terminate_at)
 
-    def prepare(self, config: ToyConfig, out: cli.OutputDir, progress: bool) -> Reference:
+    def prepare(self, config: ToyConfig, out: runtime.OutputDir, progress: bool) -> Reference:
         ref = sine_reference(config.duration)
         path = out.file("prepared.txt")
         path.write_text(f"{ref.n_samples}\n")
@@ -143,7 +143,7 @@ class ToyStudy(Study[ToyConfig, Reference]):
         return self.metrics_doc
 
     def figures(
-        self, config: ToyConfig, prepared: Reference, results: Sequence[CaseResult], out: cli.OutputDir
+        self, config: ToyConfig, prepared: Reference, results: Sequence[CaseResult], out: runtime.OutputDir
     ) -> None:
         path = out.file("figures/toy.txt")
         path.write_text("a figure\n")
@@ -180,9 +180,9 @@ def test_a_study_run_writes_every_file_and_lists_it(tmp_path, model_path, capsys
         "figures/toy.txt",
     ]
     found = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
-    assert found == sorted([*expected, cli.MANIFEST_NAME])
+    assert found == sorted([*expected, runtime.MANIFEST_NAME])
     # the manifest lists exactly the files written, each with its size and SHA-256
-    manifest = cli.read_manifest(out)
+    manifest = runtime.read_manifest(out)
     assert manifest["kind"] == "run" and manifest["program"] == "toy" and manifest["complete"] is True
     assert sorted(manifest["files"]) == sorted(expected)
     for name, record in manifest["files"].items():
@@ -262,7 +262,7 @@ def test_a_failing_case_leaves_only_complete_files(tmp_path, model_path, capsys)
     # the preparation's file and the failed case's log (complete, saying why) with its
     # layout; no npz, no temporary files, nothing of the second case
     assert sorted(p.name for p in out.rglob("*")) == [
-        cli.MANIFEST_NAME,
+        runtime.MANIFEST_NAME,
         "pd_soft.layout.json",
         "pd_soft.mcap",
         "prepared.txt",
@@ -289,7 +289,7 @@ def test_sigterm_finishes_the_log_and_releases_the_folder(tmp_path, model_path, 
     # the preparation's file and the stopped case's complete log with its layout; no lock,
     # no temporary file
     assert sorted(p.name for p in out.rglob("*")) == [
-        cli.MANIFEST_NAME,
+        runtime.MANIFEST_NAME,
         "pd_soft.layout.json",
         "pd_soft.mcap",
         "prepared.txt",
@@ -305,7 +305,7 @@ def test_sigterm_finishes_the_log_and_releases_the_folder(tmp_path, model_path, 
 def test_metrics_json_is_strict_and_the_folder_holds_no_lock(tmp_path, model_path):
     out = tmp_path / "out"
     assert run_study(ToyStudy(model_path), ["--out", str(out), "--no-progress", "--no-mcap"]) == 0
-    assert not (out / cli.LOCK_NAME).exists()
+    assert not (out / runtime.LOCK_NAME).exists()
 
     def refuse(constant):
         raise ValueError(constant)

@@ -16,7 +16,7 @@ from _study_logs import _study
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.layout import layout_for_log
 from iorac_mj.logs import rerun_export
 from iorac_mj.logs.model_archive import ModelArchive, compile_archive
@@ -40,7 +40,7 @@ def _run(name: str, folder: Path) -> Path:
     tick's joint state has a /tf sample of the same time)."""
     kind, options, case = RUNS[name]
     study = _study(kind)
-    out = cli.OutputDir(folder)
+    out = runtime.OutputDir(folder)
     config = study.configure(
         study_parser(study).parse_args([*options, "--out", str(folder), "--no-progress"])
     )

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from iorac_mj import cli, sweep
+from iorac_mj import runtime, sweep
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import flatten_metrics, mean_ci
 from iorac_mj.robots import arm4d
@@ -97,8 +97,12 @@ def test_a_sweep_run_is_the_single_run_byte_for_byte(grid_sweep, tmp_path, capsy
             assert strip_wall_times(json.loads(a[name].read_text())) == strip_wall_times(
                 json.loads(b[name].read_text())
             )
-        elif name == cli.MANIFEST_NAME:  # the same files (metrics.json's digest differs by its wall times)
-            assert sorted(cli.read_manifest(single)["files"]) == sorted(cli.read_manifest(swept)["files"])
+        elif (
+            name == runtime.MANIFEST_NAME
+        ):  # the same files (metrics.json's digest differs by its wall times)
+            assert sorted(runtime.read_manifest(single)["files"]) == sorted(
+                runtime.read_manifest(swept)["files"]
+            )
         else:
             assert a[name].read_bytes() == b[name].read_bytes(), name
     # and the grid value reached the run: c1 = 2 differs

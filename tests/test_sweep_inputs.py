@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from iorac_mj import bench, cli, sweep
+from iorac_mj import bench, runtime, sweep
 from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.tasks import load_factory
 from iorac_mj.errors import UserError
@@ -44,8 +44,8 @@ def test_sweep_ranges_are_bounded_before_anything_runs(seeds, grid, message, tmp
 
 
 def test_every_seed_of_a_range_is_within_the_seed_option():
-    seeds = sweep.parse_seeds(f"{cli.MAX_SEED - 1}-{cli.MAX_SEED}")
-    assert [cli.seed_value(str(s)) for s in seeds] == [cli.MAX_SEED - 1, cli.MAX_SEED]
+    seeds = sweep.parse_seeds(f"{runtime.MAX_SEED - 1}-{runtime.MAX_SEED}")
+    assert [runtime.seed_value(str(s)) for s in seeds] == [runtime.MAX_SEED - 1, runtime.MAX_SEED]
 
 
 def test_bench_seed_count_is_bounded(tmp_path, capsys):

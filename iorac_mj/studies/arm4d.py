@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.control.adaptation import (
     ADAPTATIONS,
 )
@@ -149,7 +149,7 @@ def _com_history(p_hat: np.ndarray, case: str, uncertain_body: str = "study") ->
     return T.estimated_com(p_hat, case, uncertain_body, min_mass=1e-6)
 
 
-def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputDir) -> list[Path]:
+def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: runtime.OutputDir) -> list[Path]:
     """The study's figures for the scenario (PNG files in ``<out>/figures``): the panels
     of the paper's Figs. 2-4, axes scaled to the run's data (a short run is not clipped to
     the paper's ranges), units on every axis, legends beside the plots."""
@@ -253,7 +253,7 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
             f"Arm4D IO-RAC, unknown body on {'link 4' if config.case == 'link4' else 'links 3 and 4'} "
             f"(fidelity {config.fidelity}, plant {config.plant}{_body_label(config)})"
         )
-        files.append(cli.save_figure_atomic(fig, out.file(f"figures/{config.scenario}.png")))
+        files.append(runtime.save_figure_atomic(fig, out.file(f"figures/{config.scenario}.png")))
     else:
         fig, axes = plt.subplots(4, 2, figsize=(12, 11), constrained_layout=True)
         shown = np.zeros(0)
@@ -280,13 +280,15 @@ def figures(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputD
                 fit_time_axis(ax, shown)
         legend_outside(axes[0, 1])
         fig.suptitle(f"Arm4D with disturbance: PD vs SMC vs IO-RAC feedback (fidelity {config.fidelity})")
-        files.append(cli.save_figure_atomic(fig, out.file("figures/disturbance.png")))
+        files.append(runtime.save_figure_atomic(fig, out.file("figures/disturbance.png")))
         if any(r.name.endswith(FROZEN_SUFFIX) for r in results):
             files.append(disturbance_rms_figure(config, results, out))
     return files
 
 
-def disturbance_rms_figure(config: Arm4DConfig, results: Sequence[CaseResult], out: cli.OutputDir) -> Path:
+def disturbance_rms_figure(
+    config: Arm4DConfig, results: Sequence[CaseResult], out: runtime.OutputDir
+) -> Path:
     """``figures/disturbance_rms.png``: last-10 % tracking RMS per joint of every case,
     adaptive runs beside their frozen-θ* baselines (hatched), log scale."""
     import matplotlib
@@ -325,7 +327,7 @@ def disturbance_rms_figure(config: Arm4DConfig, results: Sequence[CaseResult], o
     )
     ax.grid(alpha=0.3, axis="y")
     legend_outside(ax)
-    return cli.save_figure_atomic(fig, out.file("figures/disturbance_rms.png"))
+    return runtime.save_figure_atomic(fig, out.file("figures/disturbance_rms.png"))
 
 
 # ------------------------------------------------------------------------ experiment
@@ -386,7 +388,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
         p.add_argument("--no-adapt", action="store_true", help="freeze the parameter estimates")
         p.add_argument(
             "--c1",
-            type=cli.positive_float,
+            type=runtime.positive_float,
             default=None,
             help="feedback gain c1 (default: 4 without disturbance, 2 with, as in the study; "
             "K2 stays 0.25 I, computed with c1 = 2)",
@@ -461,7 +463,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
         )
         return config
 
-    def prepare(self, config: Arm4DConfig, out: cli.OutputDir, progress: bool) -> Reference:
+    def prepare(self, config: Arm4DConfig, out: runtime.OutputDir, progress: bool) -> Reference:
         # validates the CSV before anything is written
         reference = reference_for(config, sample_count(config.duration, P.TIMESTEP))
         if cad_mesh_dir() is not None:  # the plant's display meshes: a corrupt file fails here
@@ -509,7 +511,7 @@ class Arm4DStudy(Study[Arm4DConfig, Reference]):
         return doc
 
     def figures(
-        self, config: Arm4DConfig, prepared: Reference, results: Sequence[CaseResult], out: cli.OutputDir
+        self, config: Arm4DConfig, prepared: Reference, results: Sequence[CaseResult], out: runtime.OutputDir
     ) -> None:
         out.add(*figures(config, results, out))
 

@@ -5,7 +5,7 @@ A *study* is a set of simulated runs, its *cases* (the controllers compared, or
 printed summary. :class:`Study` is what a study module implements; :func:`run_study` is
 the pipeline every experiment goes through:
 
-1. options: the common ones (:func:`iorac_mj.cli.common_parser`) and the study's own
+1. options: the common ones (:func:`iorac_mj.runtime.common_parser`) and the study's own
    (:meth:`Study.add_options`), turned into the study's typed config
    (:meth:`Study.configure`, which rejects bad input with a one-line
    :class:`~iorac_mj.errors.ConfigError` or :class:`~iorac_mj.errors.UserError` before
@@ -14,7 +14,7 @@ the pipeline every experiment goes through:
    :func:`compile_checked` (a model that does not compile, e.g. a corrupt mesh) are for
    that);
 2. the output folder (``--out``, default ``runs/<name>/<timestamp>[-<n>]``), claimed for
-   the run (:class:`iorac_mj.cli.OutputDir`): created, locked against a second run,
+   the run (:class:`iorac_mj.runtime.OutputDir`): created, locked against a second run,
    refused when it already holds files unless ``--overwrite``; removed again (or put
    back as it was) when the run fails before writing anything;
 3. :meth:`Study.prepare`: what the cases share (a reference, gains tuned on a nominal
@@ -56,7 +56,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.interfaces import FileRecorder, Recorder
 from iorac_mj.scenarios.core import NOT_RECORDED, CaseResult, recorded_fields
@@ -122,7 +122,7 @@ class Summary:
 
     Attributes:
         tables: ``(title, table)`` pairs, each printed after a blank line; a table is a
-            list of rows (dicts, formatted by :func:`iorac_mj.cli.format_table`) or
+            list of rows (dicts, formatted by :func:`iorac_mj.runtime.format_table`) or
             preformatted text.
         notes: lines printed after the tables.
         closing: lines printed after the outputs listing (e.g. wall times).
@@ -161,7 +161,7 @@ class Study(Protocol[ConfigT, PreparedT]):
         """The typed config from the parsed options; raises ConfigError/UserError (one
         line) on bad input, before anything is written."""
 
-    def prepare(self, config: ConfigT, out: cli.OutputDir, progress: bool) -> PreparedT:
+    def prepare(self, config: ConfigT, out: runtime.OutputDir, progress: bool) -> PreparedT:
         """What every case needs (validates input files before anything is written; may
         run a preparation phase and write its files, adding them to ``out``)."""
         return None  # type: ignore[return-value]
@@ -187,7 +187,7 @@ class Study(Protocol[ConfigT, PreparedT]):
         """The metrics.json document."""
 
     def figures(
-        self, config: ConfigT, prepared: PreparedT, results: Sequence[CaseResult], out: cli.OutputDir
+        self, config: ConfigT, prepared: PreparedT, results: Sequence[CaseResult], out: runtime.OutputDir
     ) -> None:
         """Write the figures (and other files made from the results), adding them to
         ``out``."""
@@ -341,9 +341,9 @@ def fit_time_axis(ax: Any, t: np.ndarray) -> None:
 # ---------------------------------------------------------------------------------------
 # The pipeline
 # ---------------------------------------------------------------------------------------
-def study_parser(study: Study[Any, Any]) -> cli.OneLineParser:
+def study_parser(study: Study[Any, Any]) -> runtime.OneLineParser:
     """The common options and the study's own."""
-    parser = cli.common_parser(study.name, study.description, study.default_duration, study.default_seed)
+    parser = runtime.common_parser(study.name, study.description, study.default_duration, study.default_seed)
     study.add_options(parser)
     return parser
 
@@ -353,7 +353,7 @@ def case_recorders(
     config: ConfigT,
     prepared: PreparedT,
     case: str,
-    out: cli.OutputDir,
+    out: runtime.OutputDir,
     *,
     mcap: bool,
     video: bool,
@@ -392,14 +392,14 @@ def case_recorders(
     return recorders
 
 
-def print_summary(summary: Summary, out: cli.OutputDir) -> None:
+def print_summary(summary: Summary, out: runtime.OutputDir) -> None:
     """Print the summary's tables and notes, the outputs listing and the closing lines."""
     for title, table in summary.tables:
         print(f"\n{title}")
-        print(table if isinstance(table, str) else cli.format_table(table))
+        print(table if isinstance(table, str) else runtime.format_table(table))
     for line in summary.notes:
         print(line)
-    cli.print_outputs(out.path, out.written)
+    runtime.print_outputs(out.path, out.written)
     for line in summary.closing:
         print(line)
 
@@ -417,19 +417,19 @@ def run_study(study: Study[Any, Any], argv: Sequence[str] | None = None) -> int:
     """
     parser = study_parser(study)
     args = parser.parse_args(argv)
-    with cli.mujoco_log(None):  # nothing MuJoCo says before the folder exists lands in the cwd
+    with runtime.mujoco_log(None):  # nothing MuJoCo says before the folder exists lands in the cwd
         config = study.configure(args)
-        out = cli.OutputDir(
-            args.out or cli.default_out_dir(study.name),
+        out = runtime.OutputDir(
+            args.out or runtime.default_out_dir(study.name),
             overwrite=args.overwrite,
             unique=args.out is None,
             kind="run",
             program=study.name,
         )
-        progress = cli.progress_enabled(args)
+        progress = runtime.progress_enabled(args)
         with out:
-            mujoco_log = out.file(cli.MUJOCO_LOG_NAME)  # listed: MuJoCo may write it any time
-            with cli.mujoco_log(mujoco_log):
+            mujoco_log = out.file(runtime.MUJOCO_LOG_NAME)  # listed: MuJoCo may write it any time
+            with runtime.mujoco_log(mujoco_log):
                 prepared = study.prepare(config, out, progress)
                 out.commit()  # past the input checks: what --overwrite replaces is gone now
                 results: list[CaseResult] = []
@@ -438,15 +438,17 @@ def run_study(study: Study[Any, Any], argv: Sequence[str] | None = None) -> int:
                         study, config, prepared, case, out, mcap=not args.no_mcap, video=args.video
                     )
                     # a stop signal ends the run between two samples, never inside a log write
-                    with cli.stop_at_safe_points():
+                    with runtime.stop_at_safe_points():
                         result = study.run_case(
-                            config, prepared, case, [cli.StopAtNextSample(), *recorders], progress
+                            config, prepared, case, [runtime.StopAtNextSample(), *recorders], progress
                         )
                     results.append(result)
-                    out.add(cli.write_npz_atomic(out.file(f"{case_file_stem(case)}.npz"), **result.arrays))
+                    out.add(
+                        runtime.write_npz_atomic(out.file(f"{case_file_stem(case)}.npz"), **result.arrays)
+                    )
                     out.add(*(p for r in recorders for p in r.outputs()))
                 metrics = strict_document(study.metrics(config, prepared, results))
-                out.add(cli.write_json_atomic(out.file("metrics.json"), metrics))
+                out.add(runtime.write_json_atomic(out.file("metrics.json"), metrics))
                 study.figures(config, prepared, results, out)
             if mujoco_log.is_file():
                 out.add(mujoco_log)
@@ -459,7 +461,7 @@ def study_main(study: Study[Any, Any]) -> Callable[[Sequence[str] | None], int]:
     missing files reported as ``<name>: error: <one line>`` on stderr and exit code 2."""
 
     def main(argv: Sequence[str] | None = None) -> int:
-        return cli.run_main(lambda a: run_study(study, a), argv, prog=study.name)
+        return runtime.run_main(lambda a: run_study(study, a), argv, prog=study.name)
 
     main.__doc__ = f"Run the {study.name} experiment (options: ``--help``)."
     return main

@@ -26,7 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.control.adaptation import (
     ADAPTATIONS,
     ControlTermsIdentification,
@@ -505,7 +505,7 @@ def summary_rows(res: CaseResult) -> list[dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- figures
-def figures(res: CaseResult, out: cli.OutputDir) -> list[Path]:
+def figures(res: CaseResult, out: runtime.OutputDir) -> list[Path]:
     """Fig. 6 panels 1–3: RUD and FE against the reference and the tracking errors (axes
     scaled to the run's data, legends beside the plots)."""
     import matplotlib
@@ -536,7 +536,7 @@ def figures(res: CaseResult, out: cli.OutputDir) -> list[Path]:
         ax.grid(alpha=0.3)
         fit_time_axis(ax, t)
     fig.suptitle("TAWE IO-RAC without wrist kinematic identification (Fig. 6, top rows)")
-    return [cli.save_figure_atomic(fig, out.file("figures/fig6_no_wki.png"))]
+    return [runtime.save_figure_atomic(fig, out.file("figures/fig6_no_wki.png"))]
 
 
 # ------------------------------------------------------------------------ experiment
@@ -627,7 +627,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
         )
         return config
 
-    def prepare(self, config: TaweConfig, out: cli.OutputDir, progress: bool) -> TawePrepared:
+    def prepare(self, config: TaweConfig, out: runtime.OutputDir, progress: bool) -> TawePrepared:
         n = sample_count(config.duration, tawe.TIMESTEP)
         reference = reference_for(config, n)  # validates the CSV before anything is written
         mesh_log: list[str] = []
@@ -678,7 +678,11 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
         }
 
     def figures(
-        self, config: TaweConfig, prepared: TawePrepared, results: Sequence[CaseResult], out: cli.OutputDir
+        self,
+        config: TaweConfig,
+        prepared: TawePrepared,
+        results: Sequence[CaseResult],
+        out: runtime.OutputDir,
     ) -> None:
         out.add(*figures(results[0], out))
 

@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from iorac_mj import cli
+from iorac_mj import runtime
 from iorac_mj.control.adaptation import ADAPTATIONS, RobustAdaptation, RobustAdaptationConfig
 from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor, bmflc_control_terms
 from iorac_mj.control.bmflc_robust import (
@@ -692,7 +692,7 @@ def log_options(config: TaweWkiConfig) -> dict[str, Any]:
 # figures
 # ---------------------------------------------------------------------------------------
 def figures(
-    config: TaweWkiConfig, ident: CaseResult, results: Sequence[CaseResult], out: cli.OutputDir
+    config: TaweWkiConfig, ident: CaseResult, results: Sequence[CaseResult], out: runtime.OutputDir
 ) -> list[Path]:
     import matplotlib
 
@@ -724,7 +724,7 @@ def figures(
         legend_outside(ax)
         fit_time_axis(ax, longest)
     axes[-1, 0].set_xlabel("t [s]")
-    written.append(cli.save_figure_atomic(fig, out.file("figures/fig6_errors.png")))
+    written.append(runtime.save_figure_atomic(fig, out.file("figures/fig6_errors.png")))
 
     # EKF estimates against truth: identification, then the first control case
     follow = results[0].arrays
@@ -751,7 +751,7 @@ def figures(
         ax.axvline(ident.arrays["t"][-1], color="grey", lw=0.6)
         fit_time_axis(ax, t_all)
     axes[-1].set_xlabel(f"t [s] (identification, then run '{results[0].name}'; dashed: true)")
-    written.append(cli.save_figure_atomic(fig, out.file("figures/wki_estimates.png")))
+    written.append(runtime.save_figure_atomic(fig, out.file("figures/wki_estimates.png")))
 
     by_name = {r.name: r for r in results}
     if "tremor_passive" in by_name and "tremor_active" in by_name:
@@ -783,7 +783,7 @@ def figures(
             ax.set_ylabel("PSD of q − r [rad²/Hz]")
             ax.set_title(("RUD", "FE")[i], fontsize=9)
         legend_outside(axes[1])
-        written.append(cli.save_figure_atomic(fig, out.file("figures/tremor_spectrum.png")))
+        written.append(runtime.save_figure_atomic(fig, out.file("figures/tremor_spectrum.png")))
     return written
 
 
@@ -855,7 +855,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         p = parser
         p.add_argument(
             "--identification",
-            type=cli.positive_float,
+            type=runtime.positive_float,
             default=30.0,
             help="duration of the identification phase [s] (default 30)",
         )
@@ -903,11 +903,14 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             help="BMFLC update: phi (Φ ξ, as the original) or mapped (Φ B_hᵀ ξ)",
         )
         p.add_argument(
-            "--gamma3", type=cli.positive_float, default=10.0, help="BMFLC adaptation gain Γ3 (default 10)"
+            "--gamma3",
+            type=runtime.positive_float,
+            default=10.0,
+            help="BMFLC adaptation gain Γ3 (default 10)",
         )
         p.add_argument(
             "--bmflc-mu",
-            type=cli.positive_float,
+            type=runtime.positive_float,
             default=ROBUST_MU,
             help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}; the "
             "simulated loop diverged above 0.11 on fm tremor, seed 0, docs/tawe.md T20.3)",
@@ -1001,7 +1004,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             bmflc_mu=args.bmflc_mu,
         )
 
-    def prepare(self, config: TaweWkiConfig, out: cli.OutputDir, progress: bool) -> WkiPrepared:
+    def prepare(self, config: TaweWkiConfig, out: runtime.OutputDir, progress: bool) -> WkiPrepared:
         signals = draw_signals(config.seed)
         # validate the reference (CSV length) before anything is written
         reference_samples(
@@ -1021,7 +1024,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             )
         snapshot, ident = run_identification(config, signals, plant, progress)
         out.add(
-            cli.write_npz_atomic(
+            runtime.write_npz_atomic(
                 out.file("identification.npz"),
                 coordinate_names=np.array(tawe.COORDINATE_NAMES),
                 **ident.arrays,
@@ -1087,7 +1090,11 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         return metrics
 
     def figures(
-        self, config: TaweWkiConfig, prepared: WkiPrepared, results: Sequence[CaseResult], out: cli.OutputDir
+        self,
+        config: TaweWkiConfig,
+        prepared: WkiPrepared,
+        results: Sequence[CaseResult],
+        out: runtime.OutputDir,
     ) -> None:
         out.add(*figures(config, prepared.identification, results, out))
 

@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 
 from iorac_mj import kinematics as kin_mod
-from iorac_mj.cli import OutputDir, save_figure_atomic
 from iorac_mj.control.tuning import (
     format_table,
     write_table_csv,
 )
 from iorac_mj.errors import ConfigError, UserError
 from iorac_mj.robots import wam
+from iorac_mj.runtime import OutputDir, save_figure_atomic
 from iorac_mj.scenarios.wam import (
     CONTROLLERS,
     DESCRIPTION,
