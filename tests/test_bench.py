@@ -15,8 +15,8 @@ import pytest
 from scipy import stats
 
 from iorac_mj import bench
-from iorac_mj.benchsuite import pool
-from iorac_mj.benchsuite.tasks import INTERACTION_METRICS, INTERACTION_SCORES, TASKS, run_job
+from iorac_mj.bench import pool
+from iorac_mj.bench.tasks import INTERACTION_METRICS, INTERACTION_SCORES, TASKS, run_job
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots import arm4d
 from iorac_mj.scenarios import wam as wam_study

@@ -7,7 +7,8 @@ from __future__ import annotations
 import pytest
 from _twolink import AdaptivePD, TwoLinkPlant, sine_reference, write_model
 
-from iorac_mj import bench, sweep
+from iorac_mj import bench
+from iorac_mj.bench import sweep
 from iorac_mj.replay import main as replay_main
 from iorac_mj.sim import simulate
 from iorac_mj.studies.base import study_main

@@ -175,7 +175,7 @@ def test_replay_refuses_to_write_over_its_log(tmp_path, capsys):
 # Sweep and benchmark folders (refused before Ray starts)
 # ---------------------------------------------------------------------------------------
 def _sweep(argv: list[str]) -> int:
-    from iorac_mj import sweep
+    from iorac_mj.bench import sweep
 
     return sweep.main(["arm4d_link4", "--seeds", "0", *argv, "--", "--duration", "0.2"])
 

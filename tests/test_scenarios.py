@@ -11,8 +11,8 @@ from pathlib import Path
 import gymnasium
 import pytest
 
-from iorac_mj import envs, sweep
-from iorac_mj.benchsuite import tasks
+from iorac_mj import envs
+from iorac_mj.bench import sweep, tasks
 from iorac_mj.errors import UserError
 from iorac_mj.scenarios import registry
 

@@ -1,4 +1,4 @@
-"""The benchmark's and the sweeps' statistics (iorac_mj.benchsuite.stats) against values
+"""The benchmark's and the sweeps' statistics (iorac_mj.bench.stats) against values
 worked out by hand from their formulas."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm, t
 
-from iorac_mj.benchsuite.stats import failure_rate, mean_ci, median_iqr, paired_difference
+from iorac_mj.bench.stats import failure_rate, mean_ci, median_iqr, paired_difference
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from iorac_mj import runtime, sweep
-from iorac_mj.benchsuite import pool
-from iorac_mj.benchsuite.stats import flatten_metrics, mean_ci
+from iorac_mj import runtime
+from iorac_mj.bench import pool, sweep
+from iorac_mj.bench.stats import flatten_metrics, mean_ci
 from iorac_mj.robots import arm4d
 from iorac_mj.scenarios.arm4d import Arm4DConfig, reference_for
 from iorac_mj.sim import Reference, sample_count
@@ -264,11 +264,11 @@ def test_a_run_past_the_time_limit_is_recorded_as_timed_out_and_the_others_go_on
         [("hangs", 600.0), ("quick", 0.0), ("after", 0.0)],
         capacity=2,
         on_outcome=lambda o: outcomes.setdefault(o.key, o),
-        timeout_s=2.0,
+        timeout_s=15.0,  # from submission: a fresh worker on a loaded 2-core machine takes seconds
     )
     assert time.monotonic() - start < 60 and report.signal is None and report.not_finished == []
     assert (outcomes["quick"].status, outcomes["after"].status) == ("ok", "ok")
     hung = outcomes["hangs"]
     assert (
-        hung.status == "failed" and hung.timed_out and hung.error.startswith("timed out: stopped after 2 s")
+        hung.status == "failed" and hung.timed_out and hung.error.startswith("timed out: stopped after 15 s")
     )

@@ -11,9 +11,9 @@ import time
 
 import pytest
 
-from iorac_mj import bench, runtime, sweep
-from iorac_mj.benchsuite import pool
-from iorac_mj.benchsuite.tasks import load_factory
+from iorac_mj import bench, runtime
+from iorac_mj.bench import pool, sweep
+from iorac_mj.bench.tasks import load_factory
 from iorac_mj.errors import UserError
 from iorac_mj.studies.base import study_parser
 

@@ -4,7 +4,7 @@ reference with its disturbance, timing, θ*, the options the logs carry) and the
 
 A scenario module (:mod:`iorac_mj.scenarios.arm4d`, ...) builds these from its
 configuration; the experiments (:mod:`iorac_mj.studies`), the benchmark
-(:mod:`iorac_mj.benchsuite`) and the environments (:mod:`iorac_mj.envs`) all take their
+(:mod:`iorac_mj.bench`) and the environments (:mod:`iorac_mj.envs`) all take their
 runs from there and run them through the one runner, :func:`iorac_mj.sim.simulate`.
 """
 

@@ -1,8 +1,8 @@
 """The one list of scenarios, and which surface offers each.
 
 Every surface derives its own registry from :data:`SCENARIOS`: the experiments
-(experiments/<name>.py and the sweep's :data:`iorac_mj.sweep.EXPERIMENTS`), the
-benchmark's tasks (:data:`iorac_mj.benchsuite.tasks.TASKS`), the Gymnasium IDs
+(experiments/<name>.py and the sweep's :data:`iorac_mj.bench.sweep.EXPERIMENTS`), the
+benchmark's tasks (:data:`iorac_mj.bench.tasks.TASKS`), the Gymnasium IDs
 (:data:`iorac_mj.envs.ENV_IDS`) and the dm_control suite (:data:`iorac_mj.envs.ALL_TASKS`).
 A scenario added here and not to a surface's builders fails at that surface's import.
 

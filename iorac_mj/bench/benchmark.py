@@ -5,9 +5,9 @@
         [--strap-damping BT,BR] [--misalignment DX,DY,DZ,RX,RY,RZ]
         [--workers N] [--address ADDR] [--run-timeout S] [--no-progress] --out DIR
 
-Tasks are :data:`iorac_mj.benchsuite.tasks.TASKS` (default: all); each is scored with its
+Tasks are :data:`iorac_mj.bench.tasks.TASKS` (default: all); each is scored with its
 baselines (the studies' controllers) and with every ``--controller``: ``FACTORY(task)``
-(``task`` a :class:`~iorac_mj.benchsuite.tasks.TaskInfo`) returns an object following
+(``task`` a :class:`~iorac_mj.bench.tasks.TaskInfo`) returns an object following
 :class:`iorac_mj.interfaces.Controller`, or ``None`` for a task it does not handle.
 Seeds ``0 … N−1`` (default 8); ``--quick`` shortens every run (CI). The attachment
 options (those of the TAWE experiments, docs/tawe.md T16) set the human–exoskeleton
@@ -47,12 +47,12 @@ from pathlib import Path
 from typing import Any
 
 from iorac_mj import runtime
-from iorac_mj.benchsuite import pool
-from iorac_mj.benchsuite.stats import format_estimate, json_safe, markdown_table, mean_ci
-from iorac_mj.benchsuite.tasks import METRICS, TASKS, load_factory, run_job
+from iorac_mj.bench import pool
+from iorac_mj.bench.stats import format_estimate, json_safe, markdown_table, mean_ci
+from iorac_mj.bench.sweep import add_cluster_options, interrupted_exit
+from iorac_mj.bench.tasks import METRICS, TASKS, load_factory, run_job
 from iorac_mj.errors import UserError
 from iorac_mj.scenarios.tawe import add_attachment_options, attachment_from_args
-from iorac_mj.sweep import add_cluster_options, interrupted_exit
 
 PROG = "bench"
 DEFAULT_SEEDS = 8
