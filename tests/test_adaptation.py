@@ -77,15 +77,16 @@ def brute_force_projection(A, b, x, P):
     return best
 
 
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "scipy"])
 @pytest.mark.parametrize("seed", range(6))
-def test_projection_is_the_exact_qp_solution(seed):
+def test_projection_is_the_exact_qp_solution(seed, compiled):
     rng = np.random.default_rng(seed)
     n, m = 4, 7
     A = rng.normal(size=(m, n))
     b = A @ rng.normal(size=n) - rng.uniform(0.1, 1.0, m)  # a feasible interior point exists
     L = rng.normal(size=(n, n))
     P = L @ L.T + 0.05 * np.eye(n)
-    proj = PolyhedralProjection(A, b)
+    proj = PolyhedralProjection(A, b, compiled=compiled)
     for _ in range(20):
         x = 3.0 * rng.normal(size=n)
         got = proj(x, P)
@@ -94,10 +95,11 @@ def test_projection_is_the_exact_qp_solution(seed):
         assert proj.feasible(got, tol=1e-10)
 
 
-def test_projection_returns_a_feasible_point_untouched_and_takes_a_diagonal_metric():
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "scipy"])
+def test_projection_returns_a_feasible_point_untouched_and_takes_a_diagonal_metric(compiled):
     A = np.array([[1.0, 0.0], [0.0, 1.0]])
     b = np.zeros(2)
-    proj = PolyhedralProjection(A, b)
+    proj = PolyhedralProjection(A, b, compiled=compiled)
     x = np.array([0.3, 2.0])
     assert proj(x, np.eye(2)) is x
     # diagonal metric: a box projection moves only the violated coordinate

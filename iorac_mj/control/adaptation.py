@@ -40,6 +40,7 @@ import numpy as np
 
 from iorac_mj.dynamics.consistent import N_STANDARD, pseudo_inertia_basis
 from iorac_mj.errors import ConfigError
+from iorac_mj.kernels import projection as projection_kernels
 
 __all__ = [
     "ADAPTATIONS",
@@ -159,27 +160,49 @@ class CascadeLowPass:
 # ---------------------------------------------------------------------------------------
 # projection
 # ---------------------------------------------------------------------------------------
+def _metric_matrix(metric_inv: np.ndarray) -> np.ndarray:
+    """P as a C-contiguous (n, n) float64 array (the compiled kernels' input)."""
+    P = np.asarray(metric_inv, float)
+    return np.ascontiguousarray(np.diag(P) if P.ndim == 1 else P)
+
+
+def _raise_for_failure(code: int, x: np.ndarray) -> None:
+    """The NumPy/SciPy path's exceptions for a compiled kernel's failure code."""
+    if code == projection_kernels.EMPTY_SET:
+        raise FloatingPointError(
+            f"projection: no point of the constraint set found (|estimate| = {np.abs(x).max():.3g}: "
+            "an empty set or a diverged loop)"
+        )
+    if code == projection_kernels.MAX_ITERATIONS:
+        raise RuntimeError("Maximum number of iterations reached.")  # scipy.optimize.nnls's
+
+
 class PolyhedralProjection:
     """Projection onto Θ = {θ : A θ ≥ b} in the metric (θ − x)ᵀ P⁻¹ (θ − x).
 
     Returns x itself when it is feasible (the usual tick). Otherwise the exact solution of
     the small QP: written in z = R⁻¹(θ − x) (P = R Rᵀ) it is the least-distance problem
     min |z| s.t. (A R) z ≥ b − A x, solved through its non-negative least-squares dual
-    (Lawson and Hanson's LDP algorithm, ``scipy.optimize.nnls``); the active rows it finds
-    are then solved as the KKT system θ = x + P A_aᵀ μ, A_a θ = b_a (so active rows hold to
-    rounding), kept when feasible with μ ≥ 0.
+    (Lawson and Hanson's LDP algorithm); the active rows it finds are then solved as the
+    KKT system θ = x + P A_aᵀ μ, A_a θ = b_a (so active rows hold to rounding), kept when
+    feasible with μ ≥ 0. Two implementations of the same steps: a compiled kernel
+    (:func:`iorac_mj.kernels.projection.polyhedral_project`, the default) and NumPy with
+    ``scipy.optimize.nnls`` (``compiled=False``, the oracle; tests/test_projection_kernels.py
+    holds them to the same active sets and results).
 
     Args:
         A: (m, n) constraint rows; b: (m,) right-hand sides.
         tol: feasibility tolerance of the fast path and of the polished solution.
+        compiled: use the compiled kernel (False: the NumPy/SciPy path).
     """
 
-    def __init__(self, A: np.ndarray, b: np.ndarray, tol: float = 1e-12):
-        self.A = np.atleast_2d(np.asarray(A, float))
-        self.b = np.asarray(b, float).ravel()
+    def __init__(self, A: np.ndarray, b: np.ndarray, tol: float = 1e-12, *, compiled: bool = True):
+        self.A = np.ascontiguousarray(np.atleast_2d(np.asarray(A, float)))
+        self.b = np.ascontiguousarray(np.asarray(b, float).ravel())
         if self.A.shape[0] != self.b.size:
             raise ConfigError(f"projection: A has {self.A.shape[0]} rows, b {self.b.size} entries")
         self.tol = float(tol)
+        self.compiled = bool(compiled)
         self.active_calls = 0  # diagnostics: calls on which a constraint was active
 
     @property
@@ -196,6 +219,23 @@ class PolyhedralProjection:
     def __call__(self, x: np.ndarray, metric_inv: np.ndarray) -> np.ndarray:
         """The projection of ``x``; ``metric_inv`` = P (n × n, symmetric positive definite)
         or its diagonal (n,)."""
+        if not self.compiled:
+            return self._project_scipy(x, metric_inv)
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty_like(x)
+        code = projection_kernels.polyhedral_project(
+            self.A, self.b, self.A.shape[0], x, _metric_matrix(metric_inv), self.tol, out
+        )
+        if code == projection_kernels.UNTOUCHED:
+            return x
+        self.active_calls += 1
+        if code == projection_kernels.NOT_FINITE:
+            return x  # a diverged loop: the runner reports it at this sample
+        _raise_for_failure(code, x)
+        return out
+
+    def _project_scipy(self, x: np.ndarray, metric_inv: np.ndarray) -> np.ndarray:
+        """The NumPy/SciPy path of :meth:`__call__` (the compiled kernel's oracle)."""
         from scipy.optimize import nnls
 
         x = np.asarray(x, float)
@@ -257,6 +297,12 @@ class PseudoInertiaProjection:
     along the segment to ``interior`` (a strictly feasible θ) until J ⪰ 0, so the returned
     estimate is always physically consistent (and within ``tol`` of a fixed point).
 
+    Compiled by default (:func:`iorac_mj.kernels.projection.pseudo_inertia_project`: the
+    feasibility test of a body a Cholesky factorisation of J − (ε − tol + δ)1, the
+    eigenvalues only where it fails, the QPs by the compiled polyhedral kernel);
+    ``compiled=False`` runs the NumPy/SciPy path (the oracle: eigenvalues every call,
+    :class:`PolyhedralProjection` with ``compiled=False``).
+
     Args:
         bodies: per body the 10 positions of (m, hx, hy, hz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in θ.
         n: size of θ.
@@ -265,6 +311,7 @@ class PseudoInertiaProjection:
         margin: ε [kg·m²] of the eigenvalue condition.
         tol: accepted eigenvalue shortfall below ε [kg·m²].
         max_cuts: rounds of cuts per call.
+        compiled: use the compiled kernel (False: the NumPy/SciPy path).
     """
 
     def __init__(
@@ -278,15 +325,18 @@ class PseudoInertiaProjection:
         margin: float = 1e-6,
         tol: float = 1e-9,
         max_cuts: int = 30,
+        compiled: bool = True,
     ):
         self.bodies = [np.asarray(ix, int) for ix in bodies]
         if any(ix.size != N_STANDARD for ix in self.bodies):
             raise ConfigError("pseudo-inertia projection: each body needs 10 parameter positions")
         self._n = int(n)
-        self.A = np.atleast_2d(np.asarray(A, float)).reshape(-1, self._n)
-        self.b = np.asarray(b, float).ravel()
-        self.interior = np.asarray(interior, float).ravel()
+        self.A = np.ascontiguousarray(np.atleast_2d(np.asarray(A, float)).reshape(-1, self._n))
+        self.b = np.ascontiguousarray(np.asarray(b, float).ravel())
+        self.interior = np.ascontiguousarray(np.asarray(interior, float).ravel())
         self.margin, self.tol, self.max_cuts = float(margin), float(tol), int(max_cuts)
+        self.compiled = bool(compiled)
+        self._body_index = np.array(self.bodies, np.int64).reshape(-1, N_STANDARD)
         self._basis = pseudo_inertia_basis()  # (10, 4, 4)
         if self.min_eigenvalue(self.interior) <= self.margin or not np.all(
             self.A @ self.interior - self.b > 0
@@ -325,6 +375,30 @@ class PseudoInertiaProjection:
 
     def __call__(self, x: np.ndarray, metric_inv: np.ndarray) -> np.ndarray:
         """The projection of ``x``; ``metric_inv`` = P (n × n, SPD) or its diagonal (n,)."""
+        if not self.compiled:
+            return self._project_scipy(x, metric_inv)
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty_like(x)
+        code = projection_kernels.pseudo_inertia_project(
+            x,
+            _metric_matrix(metric_inv),
+            self.A,
+            self.b,
+            self._body_index,
+            self.interior,
+            self.margin,
+            self.tol,
+            self.max_cuts,
+            out,
+        )
+        if code == projection_kernels.UNTOUCHED:
+            return x
+        self.active_calls += 1
+        _raise_for_failure(code, x)
+        return out
+
+    def _project_scipy(self, x: np.ndarray, metric_inv: np.ndarray) -> np.ndarray:
+        """The NumPy/SciPy path of :meth:`__call__` (the compiled kernel's oracle)."""
         x = np.asarray(x, float)
         if not np.all(np.isfinite(x)):
             return x  # a diverged loop: the runner reports it at this sample
@@ -339,7 +413,7 @@ class PseudoInertiaProjection:
             if cuts:
                 rows.append(np.array(cuts))
                 rhs.append(np.full(len(cuts), self.margin))
-            theta = PolyhedralProjection(np.vstack(rows), np.concatenate(rhs))(x, metric_inv)
+            theta = PolyhedralProjection(np.vstack(rows), np.concatenate(rhs), compiled=False)(x, metric_inv)
             cuts = self._cuts(theta)
             if not cuts:
                 break
