@@ -180,7 +180,9 @@ def test_pseudo_inertia_projection_equals_the_scipy_path_on_a_closed_loop_run(mo
     def recording(self, x, metric_inv):
         before = self.active_calls
         out = project(self, x, metric_inv)
-        calls.append((np.array(x, float), np.array(metric_inv, float), out.copy(), self.active_calls > before))
+        calls.append(
+            (np.array(x, float), np.array(metric_inv, float), out.copy(), self.active_calls > before)
+        )
         return out
 
     monkeypatch.setattr(PseudoInertiaProjection, "__call__", recording)
