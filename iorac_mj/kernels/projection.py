@@ -112,10 +112,55 @@ def linear_rows_hold(A, b, m, theta, rel_tol):
 
 
 @njit(cache=True)
+def passive_least_squares(E, f, cols, k, work, rdiag, sol):
+    """min |E[:, cols[:k]] s − f| into ``sol[:k]`` by Householder QR (``work``: (M, ≥ k + 1)
+    and ``rdiag``: (≥ k,) workspaces). Returns False, leaving ``sol`` undefined, when a
+    column is numerically dependent on those before it (its part orthogonal to them is
+    below 1e-12 of its norm) or k > M."""
+    M = E.shape[0]
+    if k > M:
+        return False
+    for c in range(k):
+        for i in range(M):
+            work[i, c] = E[i, cols[c]]
+    for i in range(M):
+        work[i, k] = f[i]
+    for c in range(k):
+        col_norm = 0.0
+        for i in range(M):
+            col_norm += E[i, cols[c]] * E[i, cols[c]]
+        norm = 0.0
+        for i in range(c, M):
+            norm += work[i, c] * work[i, c]
+        norm = math.sqrt(norm)
+        if not norm > 1e-12 * math.sqrt(col_norm):
+            return False
+        alpha = -norm if work[c, c] >= 0.0 else norm
+        work[c, c] -= alpha  # v = x − α e_c in work[c:, c], vᵀv = 2 norm (norm + |x_c|)
+        vtv = 0.0
+        for i in range(c, M):
+            vtv += work[i, c] * work[i, c]
+        for j in range(c + 1, k + 1):  # H = 1 − 2 v vᵀ / vᵀv on the later columns and f
+            d = 0.0
+            for i in range(c, M):
+                d += work[i, c] * work[i, j]
+            d *= 2.0 / vtv
+            for i in range(c, M):
+                work[i, j] -= d * work[i, c]
+        rdiag[c] = alpha
+    for c in range(k - 1, -1, -1):  # R s = (Qᵀ f)[:k]
+        acc = work[c, k]
+        for j in range(c + 1, k):
+            acc -= work[c, j] * sol[j]
+        sol[c] = acc / rdiag[c]
+    return True
+
+
+@njit(cache=True)
 def nnls(E, f, maxiter, u):
     """Non-negative least squares min |E u − f| s.t. u ≥ 0 (Lawson and Hanson's active-set
-    algorithm, ch. 23; the passive set's least squares by ``np.linalg.lstsq``) into ``u``.
-    Returns 0, or :data:`MAX_ITERATIONS` after ``maxiter`` inner iterations."""
+    algorithm, ch. 23; the passive set's least squares by :func:`passive_least_squares`)
+    into ``u``. Returns 0, or :data:`MAX_ITERATIONS` after ``maxiter`` inner iterations."""
     M, N = E.shape
     for j in range(N):
         u[j] = 0.0
@@ -134,6 +179,9 @@ def nnls(E, f, maxiter, u):
     # a candidate whose least squares does not take it positive (numerically dependent on
     # the passive columns) is skipped until u changes (Lawson and Hanson's safeguard)
     rejected = np.zeros(N, np.bool_)
+    work = np.empty((M, min(M, N) + 1))
+    rdiag = np.empty(min(M, N))
+    sol = np.empty(min(M, N))
     iterations = 0
     while True:
         for j in range(N):  # the dual w = Eᵀ (f − E u)
@@ -158,19 +206,27 @@ def nnls(E, f, maxiter, u):
                 if passive[j]:
                     cols[k] = j
                     k += 1
-            Ep = np.empty((M, k))
-            for c in range(k):
-                for i in range(M):
-                    Ep[i, c] = E[i, cols[c]]
-            sol = np.linalg.lstsq(Ep, f, -1.0)[0]
+            independent = passive_least_squares(E, f, cols, k, work, rdiag, sol)
+            if not independent and not first:
+                # not reached in exact arithmetic (a subset of independent columns):
+                # LAPACK's minimum-norm least squares
+                Ep = np.empty((M, k))
+                for c in range(k):
+                    for i in range(M):
+                        Ep[i, c] = E[i, cols[c]]
+                sol_min_norm = np.linalg.lstsq(Ep, f, -1.0)[0]
+                for c in range(k):
+                    sol[c] = sol_min_norm[c]
+                independent = True
             for j in range(N):
                 s[j] = 0.0
             all_positive = True
-            for c in range(k):
-                s[cols[c]] = sol[c]
-                if not sol[c] > tol:
-                    all_positive = False
-            if first and not s[t] > tol:
+            if independent:
+                for c in range(k):
+                    s[cols[c]] = sol[c]
+                    if not sol[c] > tol:
+                        all_positive = False
+            if first and not (independent and s[t] > tol):
                 passive[t] = False
                 rejected[t] = True
                 break
