@@ -12,9 +12,9 @@ working fallback exists it is applied instead:
 * ``MPLBACKEND``: matplotlib's backend; an unknown value makes ``import matplotlib`` fail
   after the whole simulation. The project only writes figure files, so the value is
   replaced by ``agg`` (a file backend) for this process.
-* the numba cache: kernels are cached beside their module or in the user's cache folder;
-  when neither can be written (a read-only installation and an unwritable ``HOME``) and
-  ``NUMBA_CACHE_DIR`` is not set, it is set to a folder in the system's temporary folder.
+* the numba cache: kernels are cached in the user's cache folder (:mod:`iorac_mj.kernels`);
+  when it cannot be written (an unwritable ``HOME``) and ``NUMBA_CACHE_DIR`` is not set,
+  it is set to a folder in the system's temporary folder.
 
 A command's Ctrl-C while it is still importing its libraries is one line (exit code 130),
 not a traceback from inside an import.
@@ -118,17 +118,11 @@ def _writable_folder(folder: Path) -> bool:
 
 
 def _fallback_numba_cache() -> None:
-    if os.environ.get("NUMBA_CACHE_DIR") or "numba" in sys.modules:
+    if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    kernels = Path(__file__).resolve().parent / "kernels"
-    cache = kernels / "__pycache__"
-    if (cache.is_dir() and os.access(cache, os.W_OK | os.X_OK)) or (
-        not cache.exists() and os.access(kernels, os.W_OK | os.X_OK)
-    ):
-        return  # numba caches beside the kernels
     home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    if _writable_folder(Path(home)):
-        return  # numba's user-wide cache folder
+    if _writable_folder(Path(home) / "numba"):
+        return  # the user's cache folder (iorac_mj.kernels caches there)
     os.environ["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), f"iorac-mj-numba-cache-{os.getuid()}")
 
 

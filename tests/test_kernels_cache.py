@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from iorac_mj.kernels import SOURCES_DIGEST, sources_digest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # one kernel call and its dispatcher's cache statistics, as JSON on stdout
@@ -126,8 +128,27 @@ def test_same_bytes_from_a_cold_and_a_warm_cache(tmp_path, name, args):
         assert res.returncode == 0, res.stderr
         outs.append(out)
         if k == 0:
+            # every kernel in the one folder of the current sources' digest (the cache rule)
             assert files_under(cache, ".nbc"), "the first run compiled into the cache"
+            assert {p.relative_to(cache).parts[0] for p in files_under(cache, ".nbc")} == {
+                f"iorac_mj-kernels-{SOURCES_DIGEST}"
+            }
     names = sorted(p.name for p in outs[0].glob("*.npz"))
     assert names and names == sorted(p.name for p in outs[1].glob("*.npz"))
     for file in names:
         assert (outs[0] / file).read_bytes() == (outs[1] / file).read_bytes(), file
+
+
+def test_a_change_to_any_kernel_file_moves_every_kernel_to_a_new_cache_folder(tmp_path):
+    """The cache rule (iorac_mj.kernels): the folder is named after every kernel source, so
+    changing a callee's file (the quaternion kernels the WKI filter calls) recompiles its
+    callers too; an unchanged copy keeps the folder."""
+    copy = tmp_path / "kernels"
+    shutil.copytree(ROOT / "iorac_mj" / "kernels", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert sources_digest(copy) == SOURCES_DIGEST
+    rotations = copy / "rotations.py"
+    rotations.write_text(rotations.read_text().replace("out[0] = pw * qw", "out[0] = qw * pw"))
+    assert sources_digest(copy) != SOURCES_DIGEST
+    (copy / "rotations.py").write_text((ROOT / "iorac_mj" / "kernels" / "rotations.py").read_text())
+    (copy / "extra.py").write_text("")
+    assert sources_digest(copy) != SOURCES_DIGEST  # a new kernel file counts too
