@@ -67,3 +67,34 @@ def test_median_iqr():
     out = median_iqr([5.0, 1.0, math.inf, 3.0, 2.0, 4.0, 100.0])
     assert out == {"median": 3.5, "q1": 2.25, "q3": 4.75}
     assert math.isnan(median_iqr([math.nan])["median"])
+
+
+def test_leaderboard_counts_failures_and_pairs_by_seed():
+    """The leaderboard on made-up results (no simulation): a failed run is counted with its
+    Wilson interval and left out of the means (n says how many seeds a mean has), the
+    median and IQR sit beside the mean, and every controller but the reference gets the
+    paired differences over the seeds both completed."""
+    from iorac_mj.bench.benchmark import leaderboard, markdown
+
+    task = "arm4d_disturbance"
+    rms = {"iorac": [1.0, 2.0, 3.0, 4.0], "pd": [1.5, 2.4, None, 4.9]}  # pd failed on seed 2
+    results = {}
+    for name, values in rms.items():
+        for seed, value in enumerate(values):
+            key = f"{task}\t{name}\t{seed}"
+            if value is None:
+                results[key] = {"status": "failed", "error": "diverged"}
+            else:
+                results[key] = {"status": "ok", "scores": {"tracking_rms": value}}
+    rows = {r["controller"]: r for r in leaderboard([task], [], 4, results)}
+    assert set(rows) == {"iorac", "pd"}  # the baselines that never ran are not rows
+    pd_row, ref_row = rows["pd"], rows["iorac"]
+    assert (pd_row["n_seeds"], pd_row["n_failed"]) == (3, 1)
+    assert pd_row["failure_rate"] == failure_rate(1, 4)
+    tr = pd_row["metrics"]["tracking_rms"]
+    assert tr["n"] == 3 and tr["mean"] == pytest.approx((1.5 + 2.4 + 4.9) / 3) and tr["median"] == 2.4
+    assert "paired" not in ref_row and pd_row["paired"]["reference"] == "iorac"
+    diff = pd_row["paired"]["metrics"]["tracking_rms"]
+    assert diff["n"] == 3 and diff["mean"] == pytest.approx((0.5 + 0.4 + 0.9) / 3)
+    text = markdown(rows.values(), [task], 4, True, "python -m iorac_mj.bench")
+    assert "3 (1 of 4 failed, " in text and "Paired differences against `iorac`" in text

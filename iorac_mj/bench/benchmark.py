@@ -48,7 +48,16 @@ from typing import Any
 
 from iorac_mj import runtime
 from iorac_mj.bench import pool
-from iorac_mj.bench.stats import format_estimate, json_safe, markdown_table, mean_ci
+from iorac_mj.bench.stats import (
+    failure_rate,
+    format_estimate,
+    format_value,
+    json_safe,
+    markdown_table,
+    mean_ci,
+    median_iqr,
+    paired_difference,
+)
 from iorac_mj.bench.sweep import add_cluster_options, interrupted_exit
 from iorac_mj.bench.tasks import METRICS, TASKS, load_factory, run_job
 from iorac_mj.errors import UserError
@@ -128,11 +137,17 @@ def _key(task: str, controller: str, seed: int) -> str:
 def leaderboard(
     tasks: Sequence[str], controllers: Sequence[str], seeds: int, results: Mapping[str, dict[str, Any]]
 ) -> list[dict[str, Any]]:
-    """One row per task × controller that ran: the mean and 95 % CI of every score."""
+    """One row per task × controller that ran: the mean and 95 % CI, median and IQR of
+    every score over the seeds that completed (``n`` of them); the runs that failed, counted
+    with their rate's Wilson interval (``failure_rate``), so a mean never hides a failure;
+    and for every controller but the task's reference (its ``reference_controller``, else
+    its first baseline) the paired differences against it over the seeds both completed
+    (``paired``: the runs share each seed's reference, disturbance and plant)."""
     rows = []
     for task_name in tasks:
         task = TASKS[task_name]
         names = [*task.baselines, *controllers]
+        reference = task.reference_controller or task.baselines[0]
         scores: dict[str, dict[int, dict[str, float]]] = {}
         for name in names:
             for seed in range(seeds):
@@ -146,22 +161,33 @@ def leaderboard(
                 continue
             per_seed = scores.get(name, {})
             metrics = {}
+            paired: dict[str, Any] = {}
             for metric in task.metrics:
-                values = [s[metric] for s in per_seed.values() if s.get(metric) is not None]
-                if values:
-                    est = mean_ci(values)
-                    metrics[metric] = {"mean": est["mean"], "ci95": est["ci95"], "n": est["n"]}
-            rows.append(
-                {
-                    "task": task_name,
-                    "controller": name,
-                    "baseline": name in task.baselines,
-                    "n_seeds": len(per_seed),
-                    "n_failed": sum(r is not None and r["status"] == "failed" for r in runs),
-                    "metrics": metrics,
-                    "scores": {str(s): v for s, v in sorted(per_seed.items())},
+                by_seed = {s: v[metric] for s, v in per_seed.items() if v.get(metric) is not None}
+                if by_seed:
+                    est = mean_ci(list(by_seed.values()))
+                    spread = median_iqr(list(by_seed.values()))
+                    metrics[metric] = {"mean": est["mean"], "ci95": est["ci95"], "n": est["n"], **spread}
+                ref_by_seed = {
+                    s: v[metric] for s, v in scores.get(reference, {}).items() if v.get(metric) is not None
                 }
-            )
+                if name != reference and by_seed and ref_by_seed:
+                    paired[metric] = paired_difference(by_seed, ref_by_seed)
+            n_failed = sum(r is not None and r["status"] == "failed" for r in runs)
+            n_runs = sum(r is not None and r["status"] in ("ok", "failed") for r in runs)
+            row = {
+                "task": task_name,
+                "controller": name,
+                "baseline": name in task.baselines,
+                "n_seeds": len(per_seed),
+                "n_failed": n_failed,
+                "failure_rate": failure_rate(n_failed, n_runs),
+                "metrics": metrics,
+                "scores": {str(s): v for s, v in sorted(per_seed.items())},
+            }
+            if paired:
+                row["paired"] = {"reference": reference, "metrics": paired}
+            rows.append(row)
     return rows
 
 
@@ -213,8 +239,10 @@ def markdown(
         "",
         f"Seeds 0–{seeds - 1} per task and controller{' (quick durations)' if quick else ''}. "
         "Each cell: mean ± half-width of the 95 % confidence interval of the mean (Student t, n − 1 "
-        "degrees of freedom) over the seeds; **bold**: the best mean of the column (↓ lower is better, "
-        "↑ higher).",
+        "degrees of freedom) over the seeds that completed (n; a failed run is counted, with the "
+        "95 % Wilson interval of the failure rate, never averaged in); **bold**: the best mean of the "
+        "column (↓ lower is better, ↑ higher). leaderboard.json also holds each score's median and "
+        "interquartile range.",
         "",
         f"Rerun: `{command}`",
     ]
@@ -243,7 +271,11 @@ def markdown(
         for r in task_rows:
             cells = [r["controller"] + ("" if r["baseline"] else " (user)"), str(r["n_seeds"])]
             if r["n_failed"]:
-                cells[1] += f" ({r['n_failed']} failed)"
+                rate = r["failure_rate"]
+                cells[1] += (
+                    f" ({r['n_failed']} of {rate['n_runs']} failed, "
+                    f"{100 * rate['low']:.0f}–{100 * rate['high']:.0f} %)"
+                )
             for m in columns:
                 est = r["metrics"].get(m)
                 text = format_estimate(est)
@@ -252,6 +284,27 @@ def markdown(
                 cells.append(text)
             body.append(cells)
         lines.append(markdown_table(header, body))
+        paired_rows = [r for r in task_rows if "paired" in r]
+        if paired_rows:
+            reference = paired_rows[0]["paired"]["reference"]
+            lines += [
+                "",
+                f"Paired differences against `{reference}` over the seeds both completed (mean ± "
+                "95 % t interval, two-sided paired t test p; n pairs):",
+                "",
+            ]
+            body = []
+            for r in paired_rows:
+                cells = [r["controller"] + ("" if r["baseline"] else " (user)")]
+                for m in columns:
+                    d = r["paired"]["metrics"].get(m)
+                    if d is None:
+                        cells.append("–")
+                        continue
+                    p = f", p = {format_value(d['p'], 2)}" if math.isfinite(d["p"]) else ""
+                    cells.append(f"{format_estimate(d)}{p} (n {d['n']})")
+                body.append(cells)
+            lines.append(markdown_table(["controller", *header[2:]], body))
     lines += ["", "Metrics:", ""]
     used = [m for m in METRICS if any(m in r["metrics"] for r in rows)]
     lines += [f"* `{m}` ({METRICS[m].label}): {METRICS[m].description}." for m in used]
