@@ -17,7 +17,7 @@ Actions: the seven joint torques [N m], bounded by the motors' ``ctrlrange``
 ``reference_velocities`` ṙ (7) [rad/s]; the reward and ``info["tracking_error"]`` use the
 true state. Divergence: a joint 0.2 rad beyond its range or a rate above 100 rad/s.
 Residual controller: the study's computed torque with the joint-1 EKF (controller
-``computed_torque`` of :func:`iorac_mj.studies.wam.make_controller`: the nominal model, the
+``computed_torque`` of :func:`iorac_mj.scenarios.wam.make_controller`: the nominal model, the
 project's gains, the torque limits; the EKF filters joint 1 at every plant sample),
 ticking at t = 0, 2.5 ms, …
 """
