@@ -48,7 +48,7 @@ from iorac_mj.benchsuite import pool
 from iorac_mj.benchsuite.stats import format_estimate, json_safe, markdown_table, mean_ci
 from iorac_mj.benchsuite.tasks import METRICS, TASKS, load_factory, run_job
 from iorac_mj.errors import UserError
-from iorac_mj.studies.tawe import add_attachment_options, attachment_from_args
+from iorac_mj.studies.tawe import add_attachment_options, add_interaction_robust_option, attachment_from_args
 from iorac_mj.sweep import add_cluster_options, interrupted_exit
 
 PROG = "bench"
@@ -84,6 +84,7 @@ def parser() -> cli.OneLineParser:
     )
     p.add_argument("--quick", action="store_true", help="short runs (CI)")
     add_attachment_options(p)  # the TAWE tasks' plant
+    add_interaction_robust_option(p)  # the TAWE tasks' IO-RAC baselines
     add_cluster_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (new or empty)")
@@ -363,6 +364,9 @@ def _bench(argv: Sequence[str] | None) -> int:
     if not attachment.is_rigid_aligned and not any(TASKS[t].takes_attachment for t in tasks):
         takers = ", ".join(n for n, t in TASKS.items() if t.takes_attachment)
         raise UserError(f"--strap/--misalignment set the TAWE tasks' attachment ({takers}): none selected")
+    if args.interaction_robust and not any(TASKS[t].takes_attachment for t in tasks):
+        takers = ", ".join(n for n, t in TASKS.items() if t.takes_attachment)
+        raise UserError(f"--interaction-robust sets the TAWE tasks' baselines ({takers}): none selected")
     controllers = list(dict.fromkeys(args.controller))
     for spec in controllers:
         load_factory(spec)  # importable, callable: checked before anything starts
@@ -388,6 +392,8 @@ def _bench(argv: Sequence[str] | None) -> int:
                 }
                 if task.takes_attachment and not attachment.is_rigid_aligned:
                     payload["attachment"] = dataclasses.asdict(attachment)
+                if task.takes_attachment and args.interaction_robust:
+                    payload["interaction_robust"] = True
                 jobs.append((_key(task_name, name, seed), payload))
     # the long runs first: the last ones to finish are then short
     jobs.sort(key=lambda j: -TASKS[j[1]["task"]].cost * TASKS[j[1]["task"]].run_duration(args.quick))
@@ -430,6 +436,8 @@ def rerun_command(args: argparse.Namespace, tasks: Sequence[str], controllers: S
     if args.quick:
         parts.append("--quick")
     parts += attachment_options(attachment_from_args(args))
+    if args.interaction_robust:
+        parts.append("--interaction-robust")
     parts.append("--out DIR")
     return " ".join(parts)
 

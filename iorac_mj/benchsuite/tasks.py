@@ -303,6 +303,11 @@ class Task:
         (``takes_attachment`` False) refuse."""
         raise ConfigError(f"{self.name}: the task has no human–exoskeleton attachment (TAWE tasks only)")
 
+    def with_interaction_robust(self, on: bool = True) -> Task:
+        """This task with its IO-RAC baselines on the ``--interaction-robust`` update
+        (docs/tawe.md T21), a copy; tasks without a strap (``takes_attachment`` False) refuse."""
+        raise ConfigError(f"{self.name}: --interaction-robust is an option of the TAWE tasks only")
+
     def scenario(self, seed: int, quick: bool) -> Scenario:
         """The plant, reference and disturbance of ``seed``."""
         raise NotImplementedError
@@ -461,10 +466,17 @@ class TaweTask(Task):
     takes_attachment = True
     #: the plant's attachment (None: the study's rigid weld; :meth:`with_attachment`)
     attachment: Any = None
+    #: the IO-RAC baselines on the interaction-robust update (:meth:`with_interaction_robust`)
+    interaction_robust: bool = False
 
     def with_attachment(self, attachment: Any) -> Task:
         task = copy.copy(self)
         task.attachment = attachment
+        return task
+
+    def with_interaction_robust(self, on: bool = True) -> Task:
+        task = copy.copy(self)
+        task.interaction_robust = bool(on)
         return task
 
     def plant_attachment(self) -> Any:
@@ -530,7 +542,10 @@ class TaweTask(Task):
         from iorac_mj.studies import tawe as study
 
         config = study.TaweConfig(
-            duration=self.run_duration(quick), seed=seed, attachment=self.plant_attachment()
+            duration=self.run_duration(quick),
+            seed=seed,
+            attachment=self.plant_attachment(),
+            interaction_robust=self.interaction_robust,
         )
         reference = study.reference_for(config, sample_count(config.duration, tawe.TIMESTEP))
         plant = self.plant()  # as study.run_one
@@ -590,6 +605,7 @@ class TremorTask(TaweTask):
             seed=seed,
             cases=("tremor_passive", "tremor_active"),
             attachment=self.plant_attachment(),
+            interaction_robust=self.interaction_robust,
         )
         signals = study.draw_signals(seed)
         n = sample_count(duration, study.TIMESTEP)
@@ -623,9 +639,15 @@ class TremorTask(TaweTask):
             bmflc = BmflcRegressor(
                 config.bmflc, frequencies_hz=np.linspace(2.0, 7.0, config.bmflc_frequencies)
             )
-        model = study.WkiIORACModel(observer, bmflc, config.bmflc_update)
+        model = study.WkiIORACModel(
+            observer, bmflc, config.bmflc_update, rigid_chain_rates=config.interaction_robust
+        )
         gains = study.gains(config, 0 if bmflc is None else bmflc.n_parameters)
-        return BuiltController(study.TaweInputs(IORACController(model, gains), observer))
+        # the study's step, or --interaction-robust's update (studies.tawe_wki.adaptation_law)
+        adaptation = study.adaptation_law(config, model, gains)
+        return BuiltController(
+            study.TaweInputs(IORACController(model, gains, adaptation=adaptation), observer)
+        )
 
     def evaluate(self, scenario: Scenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
         from iorac_mj.studies import tawe_wki as study
@@ -809,7 +831,8 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
     """One (task, controller, seed) run: ``status`` (``ok`` or ``skipped``: the factory
     returned None), ``scores`` and ``wall_s``. Raises when the run fails. ``job`` may hold
     ``attachment``: the fields of a :class:`~iorac_mj.robots.tawe.Attachment` for a task
-    that takes one (plain data: jobs travel to the workers)."""
+    that takes one (plain data: jobs travel to the workers), and ``interaction_robust``
+    (true: the TAWE baselines on that update, :meth:`Task.with_interaction_robust`)."""
     import time
 
     task = TASKS[job["task"]]
@@ -817,6 +840,8 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
         from iorac_mj.robots import tawe
 
         task = task.with_attachment(tawe.Attachment(**job["attachment"]))
+    if job.get("interaction_robust"):
+        task = task.with_interaction_robust(True)
     scenario = task.scenario(int(job["seed"]), bool(job["quick"]))
     name = job["controller"]
     if job["baseline"]:

@@ -21,6 +21,13 @@ Entries outside ``identified`` (e.g. the BMFLC amplitudes) keep a gradient law,
 θ_r ← (1 − σΔt) θ_r − Δt Γ_r s_r, with an optional per-tick gain (the normalised BMFLC gain of
 :mod:`iorac_mj.control.bmflc_robust`) and leakage σ.
 
+The interaction-robust update (``--interaction-robust``, docs/tawe.md T21) is a projected
+gradient law on low-pass filtered signals, :class:`FilteredGradientAdaptation`:
+
+    Φ_f = F[Φ],  ξ_f = F[ξ],  F(s) = λ_f/(s + λ_f)         (both factors filtered, zero state)
+    θ_I ← Proj_Θ(θ_I − Δt Γ_I Φ_f,I ξ_f)                     (Γ⁻¹ metric, Θ convex)
+    θ_r ← (1 − σΔt) θ_r − Δt Γ_r Φ_r ξ                        (other entries: unfiltered)
+
 Pieces: :class:`CascadeLowPass` (H), :class:`PolyhedralProjection` (exact projection onto
 {θ : Aθ ≥ b} in the P⁻¹ metric), :class:`PseudoInertiaProjection` (onto rigid bodies in
 standard parameters: pseudo-inertia J ⪰ 0, docs/arm4d.md A13.4),
@@ -46,6 +53,8 @@ __all__ = [
     "AdaptationLaw",
     "CascadeLowPass",
     "ControlTermsIdentification",
+    "FilteredGradientAdaptation",
+    "FilteredGradientConfig",
     "IdentificationModel",
     "PolyhedralProjection",
     "PseudoInertiaProjection",
@@ -623,4 +632,119 @@ class RobustAdaptation:
         th[idx] = ti
         self._qd_prev = np.array(qd, float)
         self._force_prev = np.array(force, float)
+        return th
+
+
+# ---------------------------------------------------------------------------------------
+# the interaction-robust law (docs/tawe.md T21)
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FilteredGradientConfig:
+    """Constants of :class:`FilteredGradientAdaptation` (docs/tawe.md T21.3). Defaults: the
+    chosen design.
+
+    Attributes:
+        cutoff_hz: λ_f/2π of the filter F on the regressor and on ξ [Hz]: above the
+            reference band (0.2–0.4 Hz), below the strap's closed-loop oscillation (≳ 20 Hz).
+        order: first-order sections of F (1: the design; 2 adds phase lag inside the
+            adaptation loop and diverged, docs/tawe.md T21.4).
+    """
+
+    cutoff_hz: float = 2.0
+    order: int = 1
+
+    def as_dict(self) -> dict[str, float]:
+        return {"cutoff_hz": self.cutoff_hz, "order": self.order}
+
+
+class FilteredGradientAdaptation:
+    """The projected gradient law on filtered signals (module docstring), an
+    :class:`AdaptationLaw`.
+
+    Per control tick k: Φ_f,k = F[Φ]_k and ξ_f,k = F[ξ]_k (:class:`CascadeLowPass`, state 0
+    at the start), θ_I ← Proj_Θ(θ_I − Δt Γ_I Φ_f,I ξ_f) on the ``identified`` entries with
+    the projection in the metric (θ − x)ᵀ Γ_I⁻¹ (θ − x); the other entries (e.g. the BMFLC
+    amplitudes, whose tremor band lies above F's cutoff) keep an unfiltered step
+    θ_r ← (1 − σΔt) θ_r − Δt Γ_r Φ_r ξ (Γ_r their Γ⁻¹ or a per-tick gain, σ a leakage).
+
+    Args:
+        gamma_inv: the study's Γ⁻¹ diagonal (n_θ,).
+        dt: control period Δt [s].
+        config: :class:`FilteredGradientConfig`.
+        identified: indices of θ under the filtered, projected law (default all).
+        projection: Θ on the identified entries (:class:`PolyhedralProjection` or
+            :class:`PseudoInertiaProjection`; None: no projection).
+        rest_gain: per-tick diagonal Γ_r of the other entries (callable with no arguments,
+            e.g. the normalised BMFLC gain); default their Γ⁻¹.
+        rest_leakage: σ [1/s] of the other entries.
+    """
+
+    def __init__(
+        self,
+        gamma_inv: np.ndarray,
+        dt: float,
+        config: FilteredGradientConfig = FilteredGradientConfig(),
+        *,
+        identified: np.ndarray | None = None,
+        projection: PolyhedralProjection | PseudoInertiaProjection | None = None,
+        rest_gain: Callable[[], np.ndarray] | None = None,
+        rest_leakage: float = 0.0,
+    ):
+        self.gamma_inv = np.asarray(gamma_inv, float).ravel()
+        self.rest_gain = rest_gain
+        self.rest_leakage = float(rest_leakage)
+        if not (np.all(np.isfinite(self.gamma_inv)) and np.all(self.gamma_inv > 0)):
+            raise ConfigError("filtered gradient: every adaptation gain must be positive")
+        self.dt = float(dt)
+        self.config = config
+        k = self.gamma_inv.size
+        self.idx = np.arange(k) if identified is None else np.asarray(identified, int)
+        self.rest = np.setdiff1d(np.arange(k), self.idx)
+        if projection is not None and projection.n != self.idx.size:
+            raise ConfigError(
+                f"projection has {projection.n} columns, {self.idx.size} parameters are filtered"
+            )
+        self.projection = projection
+        self.updates = 0
+        self._start()
+
+    def _start(self) -> None:
+        c = self.config
+        self.filter_Phi = CascadeLowPass(c.cutoff_hz, self.dt, c.order)
+        self.filter_xi = CascadeLowPass(c.cutoff_hz, self.dt, c.order)
+
+    def diagnostics(self) -> dict[str, int]:
+        """``updates`` (ticks) and ``projection_active`` (calls, reset included, on which
+        the projection moved the estimate; 0 without one)."""
+        active = 0 if self.projection is None else int(self.projection.active_calls)
+        return {"updates": self.updates, "projection_active": active}
+
+    def reset(self, theta0: np.ndarray) -> np.ndarray:
+        self._start()
+        theta = np.asarray(theta0, float).copy()
+        if self.projection is not None:
+            theta[self.idx] = self.projection(theta[self.idx], self.gamma_inv[self.idx])
+        return theta
+
+    def update(
+        self, theta: np.ndarray, Phi: np.ndarray, xi: np.ndarray, qd: np.ndarray, force: np.ndarray
+    ) -> np.ndarray:
+        dt, idx = self.dt, self.idx
+        self.updates += 1
+        th = np.asarray(theta, float).copy()
+        Phi = np.asarray(Phi, float)
+        xi = np.asarray(xi, float)
+        if self.rest.size:
+            r = self.rest
+            gain = self.gamma_inv[r] if self.rest_gain is None else self.rest_gain()
+            th[r] = (1.0 - self.rest_leakage * dt) * th[r] - dt * gain * (Phi[r] @ xi)
+        if not idx.size:
+            return th
+        Phi_f = self.filter_Phi(Phi[idx])
+        xi_f = self.filter_xi(xi)
+        g = self.gamma_inv[idx]
+        ti = th[idx] - dt * g * (Phi_f @ xi_f)
+        if self.projection is not None:
+            ti = self.projection(ti, g)
+        th[idx] = ti
         return th

@@ -47,6 +47,10 @@ plant step): ``interaction_wrench`` (6,) = force [N] and moment about the IMU2 o
 ``interaction_displacement`` (6,) = translation [m] and rotation vector [rad] of the
 exoskeleton's attachment frame from its rest frame on the hand; ``interaction_power`` [W]
 (exoskeleton → hand). The dm_control physics reads the same with ``physics.interaction()``.
+The residual controller's update: ``iorac_options`` = fields of
+:class:`~iorac_mj.studies.tawe.TaweConfig` among :data:`IORAC_OPTIONS`, e.g.
+``{"interaction_robust": True}`` (the update that stays stable on a compliant strap,
+docs/tawe.md T21); default the study's.
 The randomisation may draw the strap's stiffness and the misalignment
 (:class:`~iorac_mj.envs.core.Randomization` ``strap_stiffness``, ``misalignment_mm``,
 ``misalignment_deg``; off by default, :data:`STRAP_RANDOMIZATION` the documented ranges).
@@ -92,6 +96,10 @@ STRAP_RANDOMIZATION: dict[str, tuple[float, float]] = {
     "misalignment_mm": (-5.0, 5.0),
     "misalignment_deg": (-5.0, 5.0),
 }
+
+
+#: the TaweConfig fields an environment's IO-RAC controller may take (``iorac_options``)
+IORAC_OPTIONS = ("interaction_robust",)
 
 
 def as_attachment(value: robot.Attachment | Mapping[str, Any] | None) -> robot.Attachment:
@@ -168,6 +176,9 @@ class TaweTask(TrackingTask):
             is always True).
         attachment: the human–exoskeleton attachment (:func:`as_attachment`; default the
             study's rigid weld).
+        iorac_options: fields of :class:`~iorac_mj.studies.tawe.TaweConfig` for the
+            residual IO-RAC controller, among :data:`IORAC_OPTIONS` (e.g.
+            ``{"interaction_robust": True}``, docs/tawe.md T21); default the study's.
     """
 
     domain = "tawe"
@@ -185,7 +196,13 @@ class TaweTask(TrackingTask):
         plant_kwargs: dict[str, Any] | None = None,
         model_kwargs: dict[str, Any] | None = None,
         attachment: robot.Attachment | Mapping[str, Any] | None = None,
+        iorac_options: Mapping[str, Any] | None = None,
     ):
+        self.iorac_options = dict(iorac_options or {})
+        unknown = sorted(set(self.iorac_options) - set(IORAC_OPTIONS))
+        if unknown:
+            raise ConfigError(f"iorac_options: unknown {unknown}; choose from {', '.join(IORAC_OPTIONS)}")
+        self.study_config()  # invalid values fail here, with the study's message
         self.plant_kwargs = dict(plant_kwargs or {})
         self.model_kwargs = dict(model_kwargs or {})
         if "model" in self.plant_kwargs or "scene" in self.model_kwargs:
@@ -277,10 +294,16 @@ class TaweTask(TrackingTask):
             "interaction_power": float(s.power),
         }
 
+    def study_config(self):
+        """The study's configuration of the residual controller (with ``iorac_options``)."""
+        from iorac_mj.studies import tawe as study
+
+        return study.TaweConfig(**self.iorac_options)
+
     def make_controller(self) -> Controller:
         from iorac_mj.studies import tawe as study
 
-        return study.build_controller(study.TaweConfig(), robot.load())
+        return study.build_controller(self.study_config(), robot.load())
 
 
 class TaweTrack(TaweTask):
@@ -390,7 +413,8 @@ class TaweEnv(TrackingEnv):
 
     Args:
         task: ``"track"`` or ``"tremor"``.
-        time_limit, randomize, plant_kwargs, model_kwargs, attachment: see :class:`TaweTask`.
+        time_limit, randomize, plant_kwargs, model_kwargs, attachment, iorac_options: see
+            :class:`TaweTask`.
         residual, residual_scale, render_mode, width, height: see
             :class:`~iorac_mj.envs.gym_env.TrackingEnv`.
     """
@@ -406,6 +430,7 @@ class TaweEnv(TrackingEnv):
         plant_kwargs: dict[str, Any] | None = None,
         model_kwargs: dict[str, Any] | None = None,
         attachment: robot.Attachment | Mapping[str, Any] | None = None,
+        iorac_options: Mapping[str, Any] | None = None,
         residual: bool = False,
         residual_scale: float = 0.1,
         render_mode: str | None = None,
@@ -421,6 +446,7 @@ class TaweEnv(TrackingEnv):
             plant_kwargs=plant_kwargs,
             model_kwargs=model_kwargs,
             attachment=attachment,
+            iorac_options=iorac_options,
         )
         super().__init__(
             logic,
@@ -440,11 +466,16 @@ def track(
     model_kwargs: dict[str, Any] | None = None,
     environment_kwargs: dict[str, Any] | None = None,
     attachment: robot.Attachment | Mapping[str, Any] | None = None,
+    iorac_options: Mapping[str, Any] | None = None,
 ) -> control.Environment:
     """Track the study's random wrist reference (q_RUD, q_FE) from the closed pose at q_p = 0
     (``attachment``: see :class:`TaweTask`; ``physics.interaction()`` reads its wrench)."""
     logic = TaweTrack(
-        time_limit=time_limit, plant_kwargs=plant_kwargs, model_kwargs=model_kwargs, attachment=attachment
+        time_limit=time_limit,
+        plant_kwargs=plant_kwargs,
+        model_kwargs=model_kwargs,
+        attachment=attachment,
+        iorac_options=iorac_options,
     )
     return environment(logic, Physics, random, environment_kwargs)
 
@@ -457,10 +488,15 @@ def tremor(
     model_kwargs: dict[str, Any] | None = None,
     environment_kwargs: dict[str, Any] | None = None,
     attachment: robot.Attachment | Mapping[str, Any] | None = None,
+    iorac_options: Mapping[str, Any] | None = None,
 ) -> control.Environment:
     """Track the wrist reference against the study's tremor torque (reward: tracking and
     tremor-band error; ``attachment``: see :class:`TaweTask`)."""
     logic = TaweTremor(
-        time_limit=time_limit, plant_kwargs=plant_kwargs, model_kwargs=model_kwargs, attachment=attachment
+        time_limit=time_limit,
+        plant_kwargs=plant_kwargs,
+        model_kwargs=model_kwargs,
+        attachment=attachment,
+        iorac_options=iorac_options,
     )
     return environment(logic, Physics, random, environment_kwargs)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,8 @@ from iorac_mj import cli
 from iorac_mj.control.adaptation import (
     ADAPTATIONS,
     ControlTermsIdentification,
+    FilteredGradientAdaptation,
+    FilteredGradientConfig,
     PolyhedralProjection,
     RobustAdaptation,
     RobustAdaptationConfig,
@@ -99,8 +101,11 @@ class TaweConfig:
     attachment: tawe.Attachment = field(default_factory=tawe.Attachment)
     adaptation: str = "study"  # or "robust" (docs/tawe.md T19)
     projection: bool = True  # robust update only: project onto Θ (False: the ablation)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T21)
+    interaction_robust: bool = False
 
     def __post_init__(self) -> None:
+        check_interaction_robust(self.interaction_robust, self.adaptation, self.adapt)
         if self.adaptation not in ADAPTATIONS:
             raise ConfigError(
                 f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
@@ -206,13 +211,18 @@ class TaweTorqueController:
 
 def build_controller(config: TaweConfig, kin_model) -> TaweTorqueController:
     model = tawe.TaweIORACModel(
-        tawe.CONTROLLER_NO_WKI, kin_model, regressor_rotation=REGRESSOR_ROTATIONS[config.regressor]
+        tawe.CONTROLLER_NO_WKI,
+        kin_model,
+        regressor_rotation=REGRESSOR_ROTATIONS[config.regressor],
+        rigid_chain_rates=config.interaction_robust,
     )
     theta_true = true_parameters()
     theta0 = initial_parameters(config)
     gains = gains_for(config)
-    adaptation = None
-    if config.adaptation == "robust":
+    adaptation: RobustAdaptation | FilteredGradientAdaptation | None = None
+    if config.interaction_robust:
+        adaptation = interaction_robust_law(gains.gamma_inv, gains.dt)
+    elif config.adaptation == "robust":
         adaptation = RobustAdaptation(
             gains.gamma_inv,
             gains.dt,
@@ -252,6 +262,68 @@ def robust_projection(n_theta: int = 19) -> PolyhedralProjection:
     )
 
 
+# ------------------------------------------------ interaction-robust adaptation (T21)
+#: the constants of ``--interaction-robust`` (docs/tawe.md T21.3), for every surface
+INTERACTION_ROBUST = FilteredGradientConfig()
+#: the plant parameters of TAWE's θ (hand 10, damping 9) that the filtered law adapts
+N_PLANT_PARAMETERS = 19
+
+
+def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: bool = True) -> None:
+    """One-line ConfigError when ``--interaction-robust`` meets an option it replaces."""
+    if not interaction_robust:
+        return
+    if adaptation != "study":
+        raise ConfigError(
+            "--interaction-robust is its own parameter update: drop --adaptation robust (docs/tawe.md T21)"
+        )
+    if not adapt:
+        raise ConfigError(
+            "--interaction-robust changes the parameter update: it has no effect with --no-adapt"
+        )
+
+
+def interaction_robust_law(
+    gamma_inv: np.ndarray,
+    dt: float,
+    *,
+    plant_parameters: bool = True,
+    rest_gain: Callable[[], np.ndarray] | None = None,
+    rest_leakage: float = 0.0,
+) -> FilteredGradientAdaptation:
+    """The update of ``--interaction-robust`` (docs/tawe.md T21): the projected gradient on
+    filtered Φ, ξ (:data:`INTERACTION_ROBUST`) on TAWE's 19 plant parameters (hand, damping:
+    the first entries of θ when ``plant_parameters``, none for a frozen-hand θ), projected
+    onto Θ of :func:`robust_projection` in the Γ⁻¹ metric; the other entries (the BMFLC
+    amplitudes) take the unfiltered step with ``rest_gain`` and ``rest_leakage``
+    (:class:`~iorac_mj.control.adaptation.FilteredGradientAdaptation`). ``gamma_inv``: the
+    study's Γ⁻¹ diagonal; ``dt``: the control period [s]."""
+    n = N_PLANT_PARAMETERS if plant_parameters else 0
+    return FilteredGradientAdaptation(
+        gamma_inv,
+        dt,
+        INTERACTION_ROBUST,
+        identified=np.arange(n),
+        projection=robust_projection(n) if n else None,
+        rest_gain=rest_gain,
+        rest_leakage=rest_leakage,
+    )
+
+
+def interaction_robust_record(interaction_robust: bool) -> dict[str, Any]:
+    """metrics.json config entry ``interaction_robust_adaptation`` (only with the option)."""
+    if not interaction_robust:
+        return {}
+    return {
+        "interaction_robust_adaptation": {
+            "law": "projected gradient on low-pass filtered regressor and xi",
+            **INTERACTION_ROBUST.as_dict(),
+            "projection": dict(ROBUST_BOUNDS),
+            "compensator_rates": "rigid chain (J_c q̇_p)",
+        }
+    }
+
+
 def adaptation_record(config: TaweConfig) -> dict[str, Any]:
     """What metrics.json's config says about the update law (new keys of issue 16)."""
     out: dict[str, Any] = {"adaptation": config.adaptation}
@@ -269,6 +341,8 @@ def log_options(config: TaweConfig) -> dict[str, Any]:
     d = recorded_fields(config)
     if config.adaptation == "study":
         d.pop("adaptation")
+    if not config.interaction_robust:
+        d.pop("interaction_robust")
     if config.projection:
         d.pop("projection", None)
     return d
@@ -324,6 +398,17 @@ def add_attachment_options(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="exoskeleton attachment frame at rest in the hand's IMU2 frame: offset [mm], rotation "
         "R_x R_y R_z [deg] (default 0; write --misalignment=-5,0,0,0,0,0 for a leading minus)",
+    )
+
+
+def add_interaction_robust_option(parser: argparse.ArgumentParser) -> None:
+    """``--interaction-robust`` of every TAWE experiment (docs/tawe.md T21)."""
+    parser.add_argument(
+        "--interaction-robust",
+        action="store_true",
+        help="an update that stays stable on a compliant strap: the damping compensator on the rigid "
+        "chain's rates, the gradient on 2-Hz low-pass filtered regressor and xi, projected onto a "
+        "realisable hand and 0 <= b <= 1 (docs/tawe.md T21; default off: the study's law)",
     )
 
 
@@ -464,8 +549,9 @@ def run_one(
         info={"closure": dict(closure.worst), "interaction": interaction_metrics(interaction, att)},
     )
     res.metrics = run_metrics(res)
-    if controller.inner.adaptation is not None:  # how often Θ's boundary was met (robust update)
-        res.metrics["robust_adaptation"] = controller.inner.adaptation.diagnostics()
+    if controller.inner.adaptation is not None:  # how often Θ's boundary was met
+        key = "interaction_robust_adaptation" if config.interaction_robust else "robust_adaptation"
+        res.metrics[key] = controller.inner.adaptation.diagnostics()
     a = res.arrays
     res.metrics["identifiable"] = tawe_report(
         a["t"],
@@ -629,6 +715,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             help="with --adaptation robust: no projection onto a realisable hand (an ablation, "
             "docs/tawe.md T19.4)",
         )
+        add_interaction_robust_option(p)
         p.add_argument(
             "--cad-meshes",
             type=Path,
@@ -648,6 +735,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             theta0=args.theta0,
             adaptation=args.adaptation,
             projection=not args.no_projection,
+            interaction_robust=args.interaction_robust,
             # absolute: the model resolves a relative mesh path against its own mesh folder
             cad_meshes=None if args.cad_meshes is None else args.cad_meshes.expanduser().resolve(),
             attachment=attachment_from_args(args),
@@ -710,7 +798,11 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
     ) -> dict[str, Any]:
         return {
             "experiment": self.name,
-            "config": {**recorded_fields(config), **adaptation_record(config)},
+            "config": {
+                **recorded_fields(config),
+                **adaptation_record(config),
+                **interaction_robust_record(config.interaction_robust),
+            },
             "n_samples": prepared.reference.n_samples,
             "mesh_log": prepared.mesh_log,
             "run": results[0].metrics,

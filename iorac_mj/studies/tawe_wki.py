@@ -55,7 +55,12 @@ from typing import Any
 import numpy as np
 
 from iorac_mj import cli
-from iorac_mj.control.adaptation import ADAPTATIONS, RobustAdaptation, RobustAdaptationConfig
+from iorac_mj.control.adaptation import (
+    ADAPTATIONS,
+    FilteredGradientAdaptation,
+    RobustAdaptation,
+    RobustAdaptationConfig,
+)
 from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor, bmflc_control_terms
 from iorac_mj.control.bmflc_robust import (
     ROBUST_FREQUENCIES_HZ,
@@ -103,10 +108,14 @@ from iorac_mj.studies.tawe import (
     InteractionRecorder,
     TaweTorqueController,
     add_attachment_options,
+    add_interaction_robust_option,
     attachment_from_args,
+    check_interaction_robust,
     interaction_arrow,
     interaction_metrics,
     interaction_note,
+    interaction_robust_law,
+    interaction_robust_record,
     robust_projection,
 )
 from iorac_mj.trajectories import HarmonicSignal, harmonic_reference, random_harmonic, read_reference_csv
@@ -161,15 +170,18 @@ class TaweWkiConfig:
     tremor_model: str = "tones"  # fm, narrowband (docs/tawe.md T20.4), csv (tremor_csv)
     tremor_csv: str | None = None
     bmflc_mu: float = ROBUST_MU  # --bmflc robust: the normalised gain μ (docs/tawe.md T20.3)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T21)
+    interaction_robust: bool = False
 
     def __post_init__(self) -> None:
+        check_interaction_robust(self.interaction_robust, self.adaptation)
         if self.adaptation not in ADAPTATIONS:
             raise ConfigError(
                 f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
             )
         if self.bmflc not in BMFLC_CHOICES:
             raise ConfigError(f"unknown BMFLC {self.bmflc!r}; choose one of {', '.join(BMFLC_CHOICES)}")
-        if self.bmflc == "robust" and self.adaptation != "robust":
+        if self.bmflc == "robust" and self.adaptation != "robust" and not self.interaction_robust:
             raise ConfigError(
                 "--bmflc robust runs on the robust adaptation (its gain is normalised by the estimated "
                 "inertia, which the study's law biases): drop --adaptation study (docs/tawe.md T20)"
@@ -178,8 +190,10 @@ class TaweWkiConfig:
             raise ConfigError(
                 f"unknown tremor model {self.tremor_model!r}; choose one of {', '.join(TREMOR_MODELS)}"
             )
-        if self.bmflc_mu != ROBUST_MU and self.bmflc != "robust":
-            raise ConfigError("--bmflc-mu sets the robust bank's gain: it needs --bmflc robust")
+        if self.bmflc_mu != ROBUST_MU and self.bmflc != "robust" and not self.interaction_robust:
+            raise ConfigError(
+                "--bmflc-mu sets the robust bank's gain: it needs --bmflc robust (or --interaction-robust)"
+            )
         if not (math.isfinite(self.bmflc_mu) and self.bmflc_mu > 0):
             raise ConfigError(f"--bmflc-mu must be a positive number, got {self.bmflc_mu}")
         if (self.tremor_model == "csv") != (self.tremor_csv is not None):
@@ -310,8 +324,11 @@ class WkiIORACModel(SeparateTerms):
         update: str,
         *,
         regressor_rotation: str = "hand",
+        rigid_chain_rates: bool = False,
     ):
-        self.base = tawe.TaweIORACModel(tawe.CONTROLLER_WKI, regressor_rotation=regressor_rotation)
+        self.base = tawe.TaweIORACModel(
+            tawe.CONTROLLER_WKI, regressor_rotation=regressor_rotation, rigid_chain_rates=rigid_chain_rates
+        )
         self.observer = observer
         self.bmflc = bmflc
         self.update = update
@@ -334,7 +351,10 @@ class WkiIORACModel(SeparateTerms):
         q = np.concatenate((est.q_wrist, measurement.q[3:9]))
         qd = np.concatenate((est.qd_wrist, measurement.qd[3:9]))
         q_c, qd_c = self.base.observe(Measurement(measurement.t, q, qd, measurement.sensors))
-        self.base.qd = np.asarray(measurement.qd, float).copy()  # damping compensator: true rates
+        # damping compensator: true rates (T14.9); with rigid_chain_rates those the rigid
+        # chain implies from the true wrist rates (the strap's relative motion left out)
+        qd_true = np.asarray(measurement.qd, float)
+        self.base.qd = self.base.Jc_study @ qd_true[:2] if self.base.rigid_chain_rates else qd_true.copy()
         if self.bmflc is not None:
             self.phi = self.bmflc(measurement.t)
         return q_c, qd_c
@@ -396,8 +416,15 @@ class FrozenHandModel(WkiIORACModel):
         theta_hand: np.ndarray,
         *,
         regressor_rotation: str = "hand",
+        rigid_chain_rates: bool = False,
     ):
-        super().__init__(observer, bmflc, update, regressor_rotation=regressor_rotation)
+        super().__init__(
+            observer,
+            bmflc,
+            update,
+            regressor_rotation=regressor_rotation,
+            rigid_chain_rates=rigid_chain_rates,
+        )
         n_hand = len(self.base.parameter_names)
         self.base.set_parameters(np.asarray(theta_hand, float))
         self.parameter_names = self.parameter_names[n_hand:]
@@ -509,16 +536,24 @@ def run_case(
         bmflc = BmflcRegressor(variant, frequencies_hz=np.linspace(2.0, 7.0, config.bmflc_frequencies))
     rotation = "hand_adjust" if config.adaptation == "robust" else "hand"
     n_bmflc = 0 if bmflc is None else bmflc.n_parameters
+    rigid_rates = config.interaction_robust
     if frozen:
         model: WkiIORACModel = FrozenHandModel(
-            observer, bmflc, config.bmflc_update, tawe.exact_parameters(), regressor_rotation=rotation
+            observer,
+            bmflc,
+            config.bmflc_update,
+            tawe.exact_parameters(),
+            regressor_rotation=rotation,
+            rigid_chain_rates=rigid_rates,
         )
         g = gains(config, n_bmflc)
         g = replace(g, gamma_inv=g.gamma_inv[len(model.base.parameter_names) :])
     else:
-        model = WkiIORACModel(observer, bmflc, config.bmflc_update, regressor_rotation=rotation)
+        model = WkiIORACModel(
+            observer, bmflc, config.bmflc_update, regressor_rotation=rotation, rigid_chain_rates=rigid_rates
+        )
         g = gains(config, n_bmflc)
-    iorac = IORACController(model, g, adaptation=robust_law(config, model, g, frozen))
+    iorac = IORACController(model, g, adaptation=adaptation_law(config, model, g, frozen))
     controller = TaweInputs(iorac, observer)
     recorder = ArrayRecorder(extras=WKI_EXTRAS + ("xi", "lyapunov"))
     interaction = InteractionRecorder()
@@ -544,8 +579,9 @@ def run_case(
         **case_metrics(arrays, wall, config.duration),
         "interaction": interaction_metrics(interaction, config.attachment),
     }
-    if iorac.adaptation is not None:  # how often Θ's boundary was met (robust update)
-        metrics["robust_adaptation"] = iorac.adaptation.diagnostics()
+    if iorac.adaptation is not None:  # how often Θ's boundary was met
+        key = "interaction_robust_adaptation" if config.interaction_robust else "robust_adaptation"
+        metrics[key] = iorac.adaptation.diagnostics()
     if diverged is not None:
         why = Undefined(f"the run diverged at t = {diverged.time:.3f} s")
         for key in ("rms_error", "max_error", "tremor_band_power"):
@@ -659,6 +695,27 @@ def robust_law(
     )
 
 
+def adaptation_law(
+    config: TaweWkiConfig, model: WkiIORACModel, g: IORACGains, frozen: bool = False
+) -> RobustAdaptation | FilteredGradientAdaptation | None:
+    """The case's parameter update (None: the study's gradient step): ``--interaction-robust``
+    (:func:`~iorac_mj.studies.tawe.interaction_robust_law` on the 19 plant parameters, the
+    BMFLC amplitudes with the study's step; a frozen-hand case has no plant parameters to
+    adapt: the study's step on the BMFLC), else :func:`robust_law`."""
+    if config.interaction_robust:
+        rest_gain = None
+        if model.bmflc is not None:
+            rest_gain = NormalisedBankGain(model.mass_matrix, model.bmflc.n_freq, config.bmflc_mu, g.dt)
+        return interaction_robust_law(
+            g.gamma_inv,
+            g.dt,
+            plant_parameters=not frozen,
+            rest_gain=rest_gain,
+            rest_leakage=ROBUST_LEAKAGE if rest_gain is not None else 0.0,
+        )
+    return robust_law(config, model, g, frozen)
+
+
 def issue16_record(config: TaweWkiConfig) -> dict[str, Any]:
     """metrics.json config entries of the robust designs (new keys)."""
     out: dict[str, Any] = {}
@@ -680,6 +737,8 @@ def log_options(config: TaweWkiConfig) -> dict[str, Any]:
     for key, default in ISSUE16_DEFAULTS.items():
         if d[key] == default:
             d.pop(key)
+    if not config.interaction_robust:
+        d.pop("interaction_robust")
     return d
 
 
@@ -924,6 +983,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             action="store_true",
             help="also run each case with the hand and damping parameters frozen (cases <case>_frozen)",
         )
+        add_interaction_robust_option(p)
         add_attachment_options(p)
 
     def configure(self, args: argparse.Namespace) -> TaweWkiConfig:
@@ -988,6 +1048,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             tremor_model="csv" if args.tremor is not None else (args.tremor_model or "tones"),
             tremor_csv=None if args.tremor is None else str(args.tremor),
             bmflc_mu=args.bmflc_mu,
+            interaction_robust=args.interaction_robust,
         )
 
     def prepare(self, config: TaweWkiConfig, out: cli.OutputDir, progress: bool) -> WkiPrepared:
@@ -1059,7 +1120,11 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         ident = prepared.identification
         metrics: dict[str, Any] = {
             "experiment": PROG,
-            "config": {**config_dict(config), **issue16_record(config)},
+            "config": {
+                **config_dict(config),
+                **issue16_record(config),
+                **interaction_robust_record(config.interaction_robust),
+            },
             "identification": {
                 **ident.metrics,
                 "wall_time_s": ident.wall_time,

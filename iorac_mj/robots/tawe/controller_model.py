@@ -212,6 +212,10 @@ class TaweIORACModel:
         model: kinematic model to use (default: :func:`load` of the true kinematics).
         regressor_rotation: ``"hand"`` (ArmIMU2Frame, as the original code, docs/tawe.md T14
             item 5) or ``"hand_adjust"`` (the uncertain body's own frame).
+        rigid_chain_rates: the damping compensator and its regressor Y₂ take the 9 study
+            rates the rigid chain implies, ``J_c q̇_p`` (J_c in study coordinates), instead
+            of the measured ones (``--interaction-robust``, docs/tawe.md T21.2): equal on a
+            rigid weld, they differ by the strap's relative motion on a compliant strap.
     """
 
     def __init__(
@@ -220,8 +224,10 @@ class TaweIORACModel:
         model: mujoco.MjModel | None = None,
         *,
         regressor_rotation: str = "hand",
+        rigid_chain_rates: bool = False,
     ):
         self.params = params
+        self.rigid_chain_rates = bool(rigid_chain_rates)
         self.model = model if model is not None else load(DEFAULT_PARAMETERS)
         self.reduced = reduced_model(params, self.model, regressor_rotation=regressor_rotation)
         self.parameter_names = UNCERTAIN_PARAMETER_NAMES + DAMPING_PARAMETER_NAMES
@@ -289,7 +295,9 @@ class TaweIORACModel:
         )
         if status != kw.OK:
             wrist_angles(self.qpos[pc.qpos])  # raises the singularity message
-        self.qd = qd.copy()
+        # the compensator's rates: measured (the study) or the rigid chain's J_c q̇_p, which
+        # leaves the strap's relative motion out of the model and its adaptation
+        self.qd = self.Jc_study @ qd[:2] if self.rigid_chain_rates else qd.copy()
         return q[:2].copy(), qd[:2].copy()
 
     @property
