@@ -89,7 +89,6 @@ def test_projection_keeps_every_estimate_in_the_set_and_never_moves_away_from_it
     law = S.interaction_robust_law(gamma, DT)
     proj = law.projection
     inside = tawe.exact_parameters()
-    inside[10:] = np.clip(inside[10:], 0.0, 1.0)
     assert proj.feasible(inside)
     theta = law.reset(np.zeros(19))
     for _ in range(200):
@@ -156,7 +155,7 @@ def test_compliant_strap_diverges_with_the_study_law_and_not_with_the_option():
     assert diverged is None
     err = arrays["q"][:, :2] - arrays["ref"]
     assert np.all(np.isfinite(err)) and np.abs(err[arrays["t"] > 0.5]).max() < 0.1
-    proj = S.robust_projection()
+    proj = S.robust_projection(bounds=S.INTERACTION_ROBUST_BOUNDS)
     assert all(proj.feasible(th, tol=1e-9) for th in arrays["p_hat"][::25])
 
 
@@ -174,7 +173,8 @@ def test_option_off_is_the_study_path():
     assert controller.inner.model.rigid_chain_rates
     assert S.log_options(on)["interaction_robust"] is True
     record = S.interaction_robust_record(True)["interaction_robust_adaptation"]
-    assert record["cutoff_hz"] == S.INTERACTION_ROBUST.cutoff_hz and record["projection"] == S.ROBUST_BOUNDS
+    assert record["cutoff_hz"] == S.INTERACTION_ROBUST.cutoff_hz
+    assert record["projection"] == S.INTERACTION_ROBUST_BOUNDS and record["projection"]["b_max"] == 0.2
 
 
 # ------------------------------------------------------------------------- surfaces

@@ -606,6 +606,8 @@ class TremorTask(TaweTask):
             cases=("tremor_passive", "tremor_active"),
             attachment=self.plant_attachment(),
             interaction_robust=self.interaction_robust,
+            bmflc_mu=study.INTERACTION_ROBUST_MU if self.interaction_robust else study.ROBUST_MU,
+            bmflc_frequencies=study.ROBUST_FREQUENCIES_HZ.size if self.interaction_robust else 16,
         )
         signals = study.draw_signals(seed)
         n = sample_count(duration, study.TIMESTEP)

@@ -251,13 +251,14 @@ def wrist_centre_offset(model: mujoco.MjModel | None = None) -> np.ndarray:
     return R.T @ (data.xpos[adjust] - data.xpos[hand])
 
 
-def robust_projection(n_theta: int = 19) -> PolyhedralProjection:
+def robust_projection(n_theta: int = 19, bounds: dict[str, float] | None = None) -> PolyhedralProjection:
     """Θ of ``--adaptation robust`` on the 19 plant parameters (m, I_f (6), μ1..μ3, b (9)):
     the hand's inertia about the wrist centre realisable, 0 ≤ m ≤ 2 kg, tr I_O bounded,
-    0 ≤ b ≤ 1 N·m·s/rad (:func:`~iorac_mj.control.adaptation.pivot_inertia_constraints`)."""
+    0 ≤ b ≤ 1 N·m·s/rad (:func:`~iorac_mj.control.adaptation.pivot_inertia_constraints`);
+    ``bounds``: other values of :data:`ROBUST_BOUNDS`' entries."""
     return PolyhedralProjection(
         *pivot_inertia_constraints(
-            n_theta, wrist_centre_offset(), damping_index=range(10, 19), **ROBUST_BOUNDS
+            n_theta, wrist_centre_offset(), damping_index=range(10, 19), **(bounds or ROBUST_BOUNDS)
         )
     )
 
@@ -267,6 +268,9 @@ def robust_projection(n_theta: int = 19) -> PolyhedralProjection:
 INTERACTION_ROBUST = FilteredGradientConfig()
 #: the plant parameters of TAWE's θ (hand 10, damping 9) that the filtered law adapts
 N_PLANT_PARAMETERS = 19
+#: Θ of ``--interaction-robust``: T19.2's set with the damping bounded by 0.2 N·m·s/rad
+#: (docs/tawe.md T21.3: a compensator above the real damping injects energy)
+INTERACTION_ROBUST_BOUNDS = {**ROBUST_BOUNDS, "b_max": 0.2}
 
 
 def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: bool = True) -> None:
@@ -304,24 +308,28 @@ def interaction_robust_law(
         dt,
         INTERACTION_ROBUST,
         identified=np.arange(n),
-        projection=robust_projection(n) if n else None,
+        projection=robust_projection(n, INTERACTION_ROBUST_BOUNDS) if n else None,
         rest_gain=rest_gain,
         rest_leakage=rest_leakage,
     )
 
 
-def interaction_robust_record(interaction_robust: bool) -> dict[str, Any]:
-    """metrics.json config entry ``interaction_robust_adaptation`` (only with the option)."""
+def interaction_robust_record(interaction_robust: bool, bank_mu: float | None = None) -> dict[str, Any]:
+    """metrics.json config entry ``interaction_robust_adaptation`` (only with the option);
+    ``bank_mu``: tawe_wki's normalised BMFLC gain under the option (its leakage is T20's)."""
     if not interaction_robust:
         return {}
-    return {
-        "interaction_robust_adaptation": {
-            "law": "projected gradient on low-pass filtered regressor and xi",
-            **INTERACTION_ROBUST.as_dict(),
-            "projection": dict(ROBUST_BOUNDS),
-            "compensator_rates": "rigid chain (J_c q̇_p)",
-        }
+    out: dict[str, Any] = {
+        "law": "projected gradient on low-pass filtered regressor and xi",
+        **INTERACTION_ROBUST.as_dict(),
+        "projection": dict(INTERACTION_ROBUST_BOUNDS),
+        "compensator_rates": "rigid chain (J_c q̇_p)",
     }
+    if bank_mu is not None:
+        from iorac_mj.control.bmflc_robust import ROBUST_LEAKAGE
+
+        out["bmflc_bank"] = {"mu": bank_mu, "leakage_per_s": ROBUST_LEAKAGE, "gain": "mu M_hat / (N dt^2)"}
+    return {"interaction_robust_adaptation": out}
 
 
 def adaptation_record(config: TaweConfig) -> dict[str, Any]:

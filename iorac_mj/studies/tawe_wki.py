@@ -137,6 +137,10 @@ TREMOR_SOURCES = (*TREMOR_MODELS, "csv")
 #: the second seed entry of the generated tremor models' Generator ([seed, 16], issue 16)
 TREMOR_STREAM = 16
 TIMESTEP = tawe.TIMESTEP
+#: the normalised bank gain μ of the BMFLC under --interaction-robust (docs/tawe.md T21.5):
+#: that law's estimated inertia runs 1.2–1.3x the true one, which scales the bank's loop
+#: gain; μ = 0.1 diverged (rigid and strap, 5 s), 0.05 on the strap (9.8 s), 0.03 ran
+INTERACTION_ROBUST_MU = 0.03
 TREMOR_BAND_HZ = (2.0, 7.0)
 #: the wrist-model coefficient of the plant's two-joint wrist in the EKF's form (docs/tawe.md T2.3)
 TRUE_CW = 0.5
@@ -962,15 +966,17 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         p.add_argument(
             "--bmflc-mu",
             type=cli.positive_float,
-            default=ROBUST_MU,
-            help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}; the "
+            default=None,
+            help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}, "
+            f"{INTERACTION_ROBUST_MU} with --interaction-robust, docs/tawe.md T21.5; the "
             "simulated loop diverged above 0.11 on fm tremor, seed 0, docs/tawe.md T20.3)",
         )
         p.add_argument(
             "--bmflc-frequencies",
             type=int,
             default=None,
-            help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's; 26 with --bmflc robust)",
+            help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's; 26 with --bmflc "
+            "robust or --interaction-robust)",
         )
         p.add_argument(
             "--cases",
@@ -989,8 +995,10 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
     def configure(self, args: argparse.Namespace) -> TaweWkiConfig:
         cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
         robust_bank = args.bmflc == "robust"
-        if args.bmflc_frequencies is None:
-            args.bmflc_frequencies = ROBUST_FREQUENCIES_HZ.size if robust_bank else 16
+        if args.bmflc_frequencies is None:  # the leaky banks need the 0.2-Hz grid (docs/tawe.md T20.3, T21.5)
+            args.bmflc_frequencies = (
+                ROBUST_FREQUENCIES_HZ.size if robust_bank or args.interaction_robust else 16
+            )
         if args.bmflc_frequencies < 2:
             raise ConfigError(f"--bmflc-frequencies: need at least 2, got {args.bmflc_frequencies}")
         adaptation = args.adaptation or ("robust" if robust_bank else "study")
@@ -1047,7 +1055,11 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             adaptation=adaptation,
             tremor_model="csv" if args.tremor is not None else (args.tremor_model or "tones"),
             tremor_csv=None if args.tremor is None else str(args.tremor),
-            bmflc_mu=args.bmflc_mu,
+            bmflc_mu=(
+                args.bmflc_mu
+                if args.bmflc_mu is not None
+                else (INTERACTION_ROBUST_MU if args.interaction_robust else ROBUST_MU)
+            ),
             interaction_robust=args.interaction_robust,
         )
 
@@ -1123,7 +1135,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             "config": {
                 **config_dict(config),
                 **issue16_record(config),
-                **interaction_robust_record(config.interaction_robust),
+                **interaction_robust_record(config.interaction_robust, bank_mu=config.bmflc_mu),
             },
             "identification": {
                 **ident.metrics,
