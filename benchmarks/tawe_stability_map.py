@@ -1,4 +1,4 @@
-"""Stability map of IO-RAC on TAWE's compliant strap (docs/tawe.md T21.6): tawe_no_wki runs over
+"""Stability map of IO-RAC on TAWE's compliant strap (docs/tawe.md T24.6): tawe_no_wki runs over
 strap stiffness × damping ratio × random misalignment × seeds, for the study's update and
 ``--interaction-robust``; every run is counted (tracked, diverged with its time, or refused
 by the plant's sub-step limit), none is dropped.
@@ -18,7 +18,7 @@ each case's misalignment (same law), for the RMS ratio strap / weld.
 Outputs in ``--out``: ``runs.json`` (every run), ``summary.md`` (per law and cell: tracked,
 diverged, refused, median RMS), and the figure (default ``docs/figures/tawe_stability_map.png``).
 The default grid (5 × 4 cells, 4 seeds, 2 laws, 3-s runs: 160 runs) takes about 4 min on one
-core (docs/tawe.md T21.6).
+core (docs/tawe.md T24.6).
 """
 
 from __future__ import annotations
@@ -57,9 +57,12 @@ def strap(kt: float, zeta: float, misalignment: np.ndarray | tuple[float, ...]) 
     )
 
 
-def draw_misalignment(seed: int, i_kt: int, i_zeta: int, max_mm: float, max_deg: float) -> np.ndarray:
-    """(dx, dy, dz [m], rx, ry, rz [rad]), each uniform within the bounds (seeded Generator)."""
-    rng = np.random.default_rng([seed, i_kt, i_zeta])
+def draw_misalignment(
+    seed: int, i_kt: int, i_zeta: int, max_mm: float, max_deg: float, stream: int = 0
+) -> np.ndarray:
+    """(dx, dy, dz [m], rx, ry, rz [rad]), each uniform within the bounds (seeded Generator;
+    ``stream`` > 0 draws another set for the same cells)."""
+    rng = np.random.default_rng([seed, i_kt, i_zeta, stream] if stream else [seed, i_kt, i_zeta])
     return np.r_[1e-3 * rng.uniform(-max_mm, max_mm, 3), np.radians(rng.uniform(-max_deg, max_deg, 3))]
 
 
@@ -109,6 +112,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=4, help="seeds 0..N-1 (default 4)")
     p.add_argument("--kt", type=floats, default=DEFAULT_KT, help="strap stiffnesses KT [N/m]")
     p.add_argument("--no-strap", action="store_true", help="no strap runs (with --include-rigid)")
+    p.add_argument("--stream", type=int, default=0, help="another misalignment draw per cell (default 0)")
     p.add_argument("--zeta", type=floats, default=DEFAULT_ZETA, help="damping ratios")
     p.add_argument("--max-mm", type=float, default=10.0, help="misalignment bound per axis [mm]")
     p.add_argument("--max-deg", type=float, default=10.0, help="misalignment bound per axis [deg]")
@@ -227,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     for i_kt, kt in enumerate(() if args.no_strap else args.kt):
         for i_zeta, zeta in enumerate(args.zeta):
             for seed in range(args.seeds):
-                mis = draw_misalignment(seed, i_kt, i_zeta, args.max_mm, args.max_deg)
+                mis = draw_misalignment(seed, i_kt, i_zeta, args.max_mm, args.max_deg, args.stream)
                 for law in laws:
                     r = run_case(strap(kt, zeta, mis), law, seed, args.duration)
                     if args.rigid_reference and r["status"] == "tracked":

@@ -1,4 +1,4 @@
-"""The runs behind docs/tawe.md T21.1 and T21.4: why IO-RAC diverges on TAWE's compliant strap
+"""The runs behind docs/tawe.md T24.1 and T24.4: why IO-RAC diverges on TAWE's compliant strap
 and what each part of ``--interaction-robust`` contributes (short tawe_no_wki runs, seed 0,
 no outputs; about 1 minute on one core).
 
@@ -124,7 +124,7 @@ def path() -> None:
 
 
 def ablation() -> None:
-    proj = study.robust_projection(bounds=study.INTERACTION_ROBUST_BOUNDS)
+    proj = study.interaction_robust_projection()
     cases = {
         "500/0.3, 5 mm/5 deg": strap(500, 0.3, (0.005, 0.005, 0.005, 0.087, 0.087, 0.087)),
         "300/0.2, 5 mm/4.6 deg": strap(300, 0.2, (0.005, -0.005, 0.005, 0.08, -0.08, 0.08)),

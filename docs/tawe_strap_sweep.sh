@@ -5,18 +5,22 @@
 # from its one-line error).
 #
 #   bash docs/tawe_strap_sweep.sh [OUT_DIR]        (DURATION=20 by default; TABLE_ONLY=1
-#                                                  prints the table of an earlier sweep)
+#                                                  prints the table of an earlier sweep;
+#                                                  INTERACTION_ROBUST=1 runs every case with
+#                                                  --interaction-robust, docs/tawe.md T24)
 #
 # Run from the repository root with the project's Python environment active.
 set -u
 out=${1:-runs/strap_sweep}
 dur=${DURATION:-20}
+law=()
+if [ -n "${INTERACTION_ROBUST:-}" ]; then law=(--interaction-robust); fi
 mkdir -p "$out"
 if [ -z "${TABLE_ONLY:-}" ]; then
 run() {
     name=$1
     shift
-    python -m experiments.tawe_no_wki --no-progress --no-mcap --duration "$dur" --out "$out/$name" "$@" \
+    python -m experiments.tawe_no_wki --no-progress --no-mcap --duration "$dur" --out "$out/$name" ${law[@]+"${law[@]}"} "$@" \
         > /dev/null 2> "$out/$name.err" || true
     echo "$*" > "$out/$name.args"
 }

@@ -1,4 +1,4 @@
-"""The interaction-robust update (``--interaction-robust``, docs/tawe.md T21): the filtered,
+"""The interaction-robust update (``--interaction-robust``, docs/tawe.md T24): the filtered,
 projected gradient law against independent computations, its projection invariants, the
 rigid-chain compensator rates, a short compliant-strap closed loop that diverges with the
 study's law and not with the option, the option's one-line errors, and that the default
@@ -106,6 +106,26 @@ def test_projection_keeps_every_estimate_in_the_set_and_never_moves_away_from_it
     np.testing.assert_array_equal(proj(inside, gamma), inside)
 
 
+def test_first_moment_rows_bound_the_centre_of_mass():
+    """The rows of :func:`first_moment_constraints` against the first moment summed over the
+    four vertex masses (μ4 = m − Σμ): feasible exactly when |h_i| ≤ m r on every axis; the
+    plant's hand (its COM ≈ 3 cm from the frame origin) is inside the option's set."""
+    from iorac_mj.control.adaptation import first_moment_constraints
+
+    rng = np.random.default_rng(1)
+    V = tawe.DEFAULT_PARAMETERS.tetrahedron_vertices()
+    A, b = first_moment_constraints(19, V, 0.05)
+    for _ in range(200):
+        theta = np.zeros(19)
+        theta[0] = rng.uniform(0.1, 2.0)
+        theta[7:10] = rng.normal(scale=0.5, size=3)
+        masses = np.r_[theta[7:10], theta[0] - theta[7:10].sum()]
+        h = masses @ V
+        assert np.all(A @ theta - b >= 0) == bool(np.all(np.abs(h) <= 0.05 * theta[0]))
+    assert S.interaction_robust_projection().feasible(tawe.exact_parameters())
+    assert S.interaction_robust_projection().feasible(S.true_parameters())
+
+
 def test_rigid_chain_rates_are_the_chain_map_of_the_wrist_rates():
     """``rigid_chain_rates``: the compensator's 9 rates are J_c q̇_p; on the study's rigid
     plant in motion they equal the measured rates (the chain closes), so the option
@@ -155,7 +175,7 @@ def test_compliant_strap_diverges_with_the_study_law_and_not_with_the_option():
     assert diverged is None
     err = arrays["q"][:, :2] - arrays["ref"]
     assert np.all(np.isfinite(err)) and np.abs(err[arrays["t"] > 0.5]).max() < 0.1
-    proj = S.robust_projection(bounds=S.INTERACTION_ROBUST_BOUNDS)
+    proj = S.interaction_robust_projection()
     assert all(proj.feasible(th, tol=1e-9) for th in arrays["p_hat"][::25])
 
 
@@ -174,7 +194,7 @@ def test_option_off_is_the_study_path():
     assert S.log_options(on)["interaction_robust"] is True
     record = S.interaction_robust_record(True)["interaction_robust_adaptation"]
     assert record["cutoff_hz"] == S.INTERACTION_ROBUST.cutoff_hz
-    assert record["projection"] == S.INTERACTION_ROBUST_BOUNDS and record["projection"]["b_max"] == 0.2
+    assert record["projection"] == {**S.INTERACTION_ROBUST_BOUNDS, "com_box": S.INTERACTION_ROBUST_COM_BOX}
 
 
 # ------------------------------------------------------------------------- surfaces

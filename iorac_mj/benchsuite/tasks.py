@@ -305,7 +305,7 @@ class Task:
 
     def with_interaction_robust(self, on: bool = True) -> Task:
         """This task with its IO-RAC baselines on the ``--interaction-robust`` update
-        (docs/tawe.md T21), a copy; tasks without a strap (``takes_attachment`` False) refuse."""
+        (docs/tawe.md T24), a copy; tasks without a strap (``takes_attachment`` False) refuse."""
         raise ConfigError(f"{self.name}: --interaction-robust is an option of the TAWE tasks only")
 
     def scenario(self, seed: int, quick: bool) -> Scenario:

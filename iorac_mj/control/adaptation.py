@@ -21,7 +21,7 @@ Entries outside ``identified`` (e.g. the BMFLC amplitudes) keep a gradient law,
 θ_r ← (1 − σΔt) θ_r − Δt Γ_r s_r, with an optional per-tick gain (the normalised BMFLC gain of
 :mod:`iorac_mj.control.bmflc_robust`) and leakage σ.
 
-The interaction-robust update (``--interaction-robust``, docs/tawe.md T21) is a projected
+The interaction-robust update (``--interaction-robust``, docs/tawe.md T24) is a projected
 gradient law on low-pass filtered signals, :class:`FilteredGradientAdaptation`:
 
     Φ_f = F[Φ],  ξ_f = F[ξ],  F(s) = λ_f/(s + λ_f)         (both factors filtered, zero state)
@@ -61,6 +61,7 @@ __all__ = [
     "RobustAdaptation",
     "RobustAdaptationConfig",
     "TetrahedronBody",
+    "first_moment_constraints",
     "pivot_inertia_constraints",
     "tetrahedron_constraints",
 ]
@@ -486,6 +487,34 @@ def pivot_inertia_constraints(
     return np.array(rows), np.array(rhs)
 
 
+def first_moment_constraints(
+    n_theta: int,
+    vertices: np.ndarray,
+    r_com: float,
+    *,
+    mass_index: int = 0,
+    vertex_index: Sequence[int] = (7, 8, 9),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows A θ ≥ b bounding the weight's first moment about the frame origin,
+    |h_i| ≤ m r_com per axis, for a body whose weight sits on four tetrahedron vertices
+    with masses μ1..μ3 at ``vertex_index`` and μ4 = m − Σμ: h = m v₄ + Σ_j μ_j (v_j − v₄)
+    (``vertices`` (4, 3) in the frame [m]); the centre of mass within a box of half-width
+    ``r_com`` [m] about the frame origin (6 rows, linear in θ)."""
+    V = np.asarray(vertices, float)
+    rows, rhs = [], []
+    for ax in range(3):
+        h = np.zeros(n_theta)
+        h[mass_index] = V[3, ax]
+        h[list(vertex_index)] = V[:3, ax] - V[3, ax]
+        upper = -h.copy()
+        upper[mass_index] += r_com  # m r − h_i ≥ 0
+        lower = h.copy()
+        lower[mass_index] += r_com  # m r + h_i ≥ 0
+        rows += [upper, lower]
+        rhs += [0.0, 0.0]
+    return np.array(rows), np.array(rhs)
+
+
 # ---------------------------------------------------------------------------------------
 # the law
 # ---------------------------------------------------------------------------------------
@@ -636,18 +665,18 @@ class RobustAdaptation:
 
 
 # ---------------------------------------------------------------------------------------
-# the interaction-robust law (docs/tawe.md T21)
+# the interaction-robust law (docs/tawe.md T24)
 # ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class FilteredGradientConfig:
-    """Constants of :class:`FilteredGradientAdaptation` (docs/tawe.md T21.3). Defaults: the
+    """Constants of :class:`FilteredGradientAdaptation` (docs/tawe.md T24.3). Defaults: the
     chosen design.
 
     Attributes:
         cutoff_hz: λ_f/2π of the filter F on the regressor and on ξ [Hz]: above the
             reference band (0.2–0.4 Hz), below the strap's closed-loop oscillation (≳ 20 Hz).
         order: first-order sections of F (1: the design; 2 adds phase lag inside the
-            adaptation loop and diverged, docs/tawe.md T21.4).
+            adaptation loop and diverged, docs/tawe.md T24.4).
     """
 
     cutoff_hz: float = 2.0

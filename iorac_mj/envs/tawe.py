@@ -50,7 +50,7 @@ exoskeleton's attachment frame from its rest frame on the hand; ``interaction_po
 The residual controller's update: ``iorac_options`` = fields of
 :class:`~iorac_mj.studies.tawe.TaweConfig` among :data:`IORAC_OPTIONS`, e.g.
 ``{"interaction_robust": True}`` (the update that stays stable on a compliant strap,
-docs/tawe.md T21); default the study's.
+docs/tawe.md T24); default the study's.
 The randomisation may draw the strap's stiffness and the misalignment
 (:class:`~iorac_mj.envs.core.Randomization` ``strap_stiffness``, ``misalignment_mm``,
 ``misalignment_deg``; off by default, :data:`STRAP_RANDOMIZATION` the documented ranges).
@@ -178,7 +178,7 @@ class TaweTask(TrackingTask):
             study's rigid weld).
         iorac_options: fields of :class:`~iorac_mj.studies.tawe.TaweConfig` for the
             residual IO-RAC controller, among :data:`IORAC_OPTIONS` (e.g.
-            ``{"interaction_robust": True}``, docs/tawe.md T21); default the study's.
+            ``{"interaction_robust": True}``, docs/tawe.md T24); default the study's.
     """
 
     domain = "tawe"

@@ -35,6 +35,7 @@ from iorac_mj.control.adaptation import (
     PolyhedralProjection,
     RobustAdaptation,
     RobustAdaptationConfig,
+    first_moment_constraints,
     pivot_inertia_constraints,
 )
 from iorac_mj.control.iorac import IORACController, IORACGains
@@ -101,7 +102,7 @@ class TaweConfig:
     attachment: tawe.Attachment = field(default_factory=tawe.Attachment)
     adaptation: str = "study"  # or "robust" (docs/tawe.md T19)
     projection: bool = True  # robust update only: project onto Θ (False: the ablation)
-    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T21)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T24)
     interaction_robust: bool = False
 
     def __post_init__(self) -> None:
@@ -263,14 +264,30 @@ def robust_projection(n_theta: int = 19, bounds: dict[str, float] | None = None)
     )
 
 
-# ------------------------------------------------ interaction-robust adaptation (T21)
-#: the constants of ``--interaction-robust`` (docs/tawe.md T21.3), for every surface
+# ------------------------------------------------ interaction-robust adaptation (T24)
+#: the constants of ``--interaction-robust`` (docs/tawe.md T24.3), for every surface
 INTERACTION_ROBUST = FilteredGradientConfig()
 #: the plant parameters of TAWE's θ (hand 10, damping 9) that the filtered law adapts
 N_PLANT_PARAMETERS = 19
 #: Θ of ``--interaction-robust``: T19.2's set with the damping bounded by 0.2 N·m·s/rad
-#: (docs/tawe.md T21.3: a compensator above the real damping injects energy)
+#: (a compensator above the real damping injects energy) and the hand's centre of mass
+#: within ±8 cm per axis of the ArmIMU2AdjustFrame origin (docs/tawe.md T24.2)
 INTERACTION_ROBUST_BOUNDS = {**ROBUST_BOUNDS, "b_max": 0.2}
+INTERACTION_ROBUST_COM_BOX = 0.08
+
+
+def interaction_robust_projection(n_theta: int = N_PLANT_PARAMETERS) -> PolyhedralProjection:
+    """Θ of ``--interaction-robust`` on the 19 plant parameters: :func:`robust_projection`'s
+    rows with :data:`INTERACTION_ROBUST_BOUNDS`, and the first moment of the weight about
+    the frame origin within ``m ×`` :data:`INTERACTION_ROBUST_COM_BOX` per axis
+    (:func:`~iorac_mj.control.adaptation.first_moment_constraints`)."""
+    A, b = pivot_inertia_constraints(
+        n_theta, wrist_centre_offset(), damping_index=range(10, 19), **INTERACTION_ROBUST_BOUNDS
+    )
+    Ah, bh = first_moment_constraints(
+        n_theta, tawe.DEFAULT_PARAMETERS.tetrahedron_vertices(), INTERACTION_ROBUST_COM_BOX
+    )
+    return PolyhedralProjection(np.vstack((A, Ah)), np.concatenate((b, bh)))
 
 
 def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: bool = True) -> None:
@@ -279,7 +296,7 @@ def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: b
         return
     if adaptation != "study":
         raise ConfigError(
-            "--interaction-robust is its own parameter update: drop --adaptation robust (docs/tawe.md T21)"
+            "--interaction-robust is its own parameter update: drop --adaptation robust (docs/tawe.md T24)"
         )
     if not adapt:
         raise ConfigError(
@@ -295,7 +312,7 @@ def interaction_robust_law(
     rest_gain: Callable[[], np.ndarray] | None = None,
     rest_leakage: float = 0.0,
 ) -> FilteredGradientAdaptation:
-    """The update of ``--interaction-robust`` (docs/tawe.md T21): the projected gradient on
+    """The update of ``--interaction-robust`` (docs/tawe.md T24): the projected gradient on
     filtered Φ, ξ (:data:`INTERACTION_ROBUST`) on TAWE's 19 plant parameters (hand, damping:
     the first entries of θ when ``plant_parameters``, none for a frozen-hand θ), projected
     onto Θ of :func:`robust_projection` in the Γ⁻¹ metric; the other entries (the BMFLC
@@ -308,7 +325,7 @@ def interaction_robust_law(
         dt,
         INTERACTION_ROBUST,
         identified=np.arange(n),
-        projection=robust_projection(n, INTERACTION_ROBUST_BOUNDS) if n else None,
+        projection=interaction_robust_projection(n) if n else None,
         rest_gain=rest_gain,
         rest_leakage=rest_leakage,
     )
@@ -322,7 +339,7 @@ def interaction_robust_record(interaction_robust: bool, bank_mu: float | None = 
     out: dict[str, Any] = {
         "law": "projected gradient on low-pass filtered regressor and xi",
         **INTERACTION_ROBUST.as_dict(),
-        "projection": dict(INTERACTION_ROBUST_BOUNDS),
+        "projection": {**INTERACTION_ROBUST_BOUNDS, "com_box": INTERACTION_ROBUST_COM_BOX},
         "compensator_rates": "rigid chain (J_c q̇_p)",
     }
     if bank_mu is not None:
@@ -410,13 +427,13 @@ def add_attachment_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_interaction_robust_option(parser: argparse.ArgumentParser) -> None:
-    """``--interaction-robust`` of every TAWE experiment (docs/tawe.md T21)."""
+    """``--interaction-robust`` of every TAWE experiment (docs/tawe.md T24)."""
     parser.add_argument(
         "--interaction-robust",
         action="store_true",
         help="an update that stays stable on a compliant strap: the damping compensator on the rigid "
         "chain's rates, the gradient on 2-Hz low-pass filtered regressor and xi, projected onto a "
-        "realisable hand and 0 <= b <= 1 (docs/tawe.md T21; default off: the study's law)",
+        "realisable hand and 0 <= b <= 1 (docs/tawe.md T24; default off: the study's law)",
     )
 
 

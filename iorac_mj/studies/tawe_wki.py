@@ -137,7 +137,7 @@ TREMOR_SOURCES = (*TREMOR_MODELS, "csv")
 #: the second seed entry of the generated tremor models' Generator ([seed, 16], issue 16)
 TREMOR_STREAM = 16
 TIMESTEP = tawe.TIMESTEP
-#: the normalised bank gain μ of the BMFLC under --interaction-robust (docs/tawe.md T21.5):
+#: the normalised bank gain μ of the BMFLC under --interaction-robust (docs/tawe.md T24.5):
 #: that law's estimated inertia runs 1.2–1.3x the true one, which scales the bank's loop
 #: gain; μ = 0.1 diverged (rigid and strap, 5 s), 0.05 on the strap (9.8 s), 0.03 ran
 INTERACTION_ROBUST_MU = 0.03
@@ -174,7 +174,7 @@ class TaweWkiConfig:
     tremor_model: str = "tones"  # fm, narrowband (docs/tawe.md T20.4), csv (tremor_csv)
     tremor_csv: str | None = None
     bmflc_mu: float = ROBUST_MU  # --bmflc robust: the normalised gain μ (docs/tawe.md T20.3)
-    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T21)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T24)
     interaction_robust: bool = False
 
     def __post_init__(self) -> None:
@@ -968,7 +968,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             type=cli.positive_float,
             default=None,
             help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}, "
-            f"{INTERACTION_ROBUST_MU} with --interaction-robust, docs/tawe.md T21.5; the "
+            f"{INTERACTION_ROBUST_MU} with --interaction-robust, docs/tawe.md T24.5; the "
             "simulated loop diverged above 0.11 on fm tremor, seed 0, docs/tawe.md T20.3)",
         )
         p.add_argument(
@@ -995,7 +995,7 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
     def configure(self, args: argparse.Namespace) -> TaweWkiConfig:
         cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
         robust_bank = args.bmflc == "robust"
-        if args.bmflc_frequencies is None:  # the leaky banks need the 0.2-Hz grid (docs/tawe.md T20.3, T21.5)
+        if args.bmflc_frequencies is None:  # the leaky banks need the 0.2-Hz grid (docs/tawe.md T20.3, T24.5)
             args.bmflc_frequencies = (
                 ROBUST_FREQUENCIES_HZ.size if robust_bank or args.interaction_robust else 16
             )

@@ -214,7 +214,7 @@ class TaweIORACModel:
             item 5) or ``"hand_adjust"`` (the uncertain body's own frame).
         rigid_chain_rates: the damping compensator and its regressor Y₂ take the 9 study
             rates the rigid chain implies, ``J_c q̇_p`` (J_c in study coordinates), instead
-            of the measured ones (``--interaction-robust``, docs/tawe.md T21.2): equal on a
+            of the measured ones (``--interaction-robust``, docs/tawe.md T24.2): equal on a
             rigid weld, they differ by the strap's relative motion on a compliant strap.
     """
 
