@@ -122,8 +122,9 @@ def test_first_moment_rows_bound_the_centre_of_mass():
         masses = np.r_[theta[7:10], theta[0] - theta[7:10].sum()]
         h = masses @ V
         assert np.all(A @ theta - b >= 0) == bool(np.all(np.abs(h) <= 0.05 * theta[0]))
-    assert S.interaction_robust_projection().feasible(tawe.exact_parameters())
-    assert S.interaction_robust_projection().feasible(S.true_parameters())
+    with_com = S.interaction_robust_projection(first_moment=True)
+    assert with_com.A.shape[0] == S.interaction_robust_projection().A.shape[0] + 6
+    assert with_com.feasible(tawe.exact_parameters()) and with_com.feasible(S.true_parameters())
 
 
 def test_rigid_chain_rates_are_the_chain_map_of_the_wrist_rates():
@@ -194,7 +195,7 @@ def test_option_off_is_the_study_path():
     assert S.log_options(on)["interaction_robust"] is True
     record = S.interaction_robust_record(True)["interaction_robust_adaptation"]
     assert record["cutoff_hz"] == S.INTERACTION_ROBUST.cutoff_hz
-    assert record["projection"] == {**S.INTERACTION_ROBUST_BOUNDS, "com_box": S.INTERACTION_ROBUST_COM_BOX}
+    assert record["projection"] == S.INTERACTION_ROBUST_BOUNDS and record["projection"]["b_max"] == 0.2
 
 
 # ------------------------------------------------------------------------- surfaces

@@ -270,24 +270,29 @@ INTERACTION_ROBUST = FilteredGradientConfig()
 #: the plant parameters of TAWE's θ (hand 10, damping 9) that the filtered law adapts
 N_PLANT_PARAMETERS = 19
 #: Θ of ``--interaction-robust``: T19.2's set with the damping bounded by 0.2 N·m·s/rad
-#: (a compensator above the real damping injects energy) and the hand's centre of mass
-#: within ±8 cm per axis of the ArmIMU2AdjustFrame origin (docs/tawe.md T24.2)
+#: (a compensator above the real damping injects energy, docs/tawe.md T24.2)
 INTERACTION_ROBUST_BOUNDS = {**ROBUST_BOUNDS, "b_max": 0.2}
+#: with a tremor bank adapting beside the hand: its centre of mass within ±8 cm per axis of
+#: the ArmIMU2AdjustFrame origin (docs/tawe.md T24.2, T24.5)
 INTERACTION_ROBUST_COM_BOX = 0.08
 
 
-def interaction_robust_projection(n_theta: int = N_PLANT_PARAMETERS) -> PolyhedralProjection:
+def interaction_robust_projection(
+    n_theta: int = N_PLANT_PARAMETERS, first_moment: bool = False
+) -> PolyhedralProjection:
     """Θ of ``--interaction-robust`` on the 19 plant parameters: :func:`robust_projection`'s
-    rows with :data:`INTERACTION_ROBUST_BOUNDS`, and the first moment of the weight about
-    the frame origin within ``m ×`` :data:`INTERACTION_ROBUST_COM_BOX` per axis
-    (:func:`~iorac_mj.control.adaptation.first_moment_constraints`)."""
+    rows with :data:`INTERACTION_ROBUST_BOUNDS`; with ``first_moment`` also the weight's
+    first moment about the frame origin within ``m ×`` :data:`INTERACTION_ROBUST_COM_BOX`
+    per axis (:func:`~iorac_mj.control.adaptation.first_moment_constraints`)."""
     A, b = pivot_inertia_constraints(
         n_theta, wrist_centre_offset(), damping_index=range(10, 19), **INTERACTION_ROBUST_BOUNDS
     )
-    Ah, bh = first_moment_constraints(
-        n_theta, tawe.DEFAULT_PARAMETERS.tetrahedron_vertices(), INTERACTION_ROBUST_COM_BOX
-    )
-    return PolyhedralProjection(np.vstack((A, Ah)), np.concatenate((b, bh)))
+    if first_moment:
+        Ah, bh = first_moment_constraints(
+            n_theta, tawe.DEFAULT_PARAMETERS.tetrahedron_vertices(), INTERACTION_ROBUST_COM_BOX
+        )
+        A, b = np.vstack((A, Ah)), np.concatenate((b, bh))
+    return PolyhedralProjection(A, b)
 
 
 def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: bool = True) -> None:
@@ -311,13 +316,16 @@ def interaction_robust_law(
     plant_parameters: bool = True,
     rest_gain: Callable[[], np.ndarray] | None = None,
     rest_leakage: float = 0.0,
+    first_moment: bool = False,
 ) -> FilteredGradientAdaptation:
     """The update of ``--interaction-robust`` (docs/tawe.md T24): the projected gradient on
     filtered Φ, ξ (:data:`INTERACTION_ROBUST`) on TAWE's 19 plant parameters (hand, damping:
     the first entries of θ when ``plant_parameters``, none for a frozen-hand θ), projected
     onto Θ of :func:`robust_projection` in the Γ⁻¹ metric; the other entries (the BMFLC
     amplitudes) take the unfiltered step with ``rest_gain`` and ``rest_leakage``
-    (:class:`~iorac_mj.control.adaptation.FilteredGradientAdaptation`). ``gamma_inv``: the
+    (:class:`~iorac_mj.control.adaptation.FilteredGradientAdaptation`); ``first_moment``:
+    Θ with the centre-of-mass rows (:func:`interaction_robust_projection`; tawe_wki's cases
+    with the BMFLC). ``gamma_inv``: the
     study's Γ⁻¹ diagonal; ``dt``: the control period [s]."""
     n = N_PLANT_PARAMETERS if plant_parameters else 0
     return FilteredGradientAdaptation(
@@ -325,7 +333,7 @@ def interaction_robust_law(
         dt,
         INTERACTION_ROBUST,
         identified=np.arange(n),
-        projection=interaction_robust_projection(n) if n else None,
+        projection=interaction_robust_projection(n, first_moment) if n else None,
         rest_gain=rest_gain,
         rest_leakage=rest_leakage,
     )
@@ -339,13 +347,15 @@ def interaction_robust_record(interaction_robust: bool, bank_mu: float | None = 
     out: dict[str, Any] = {
         "law": "projected gradient on low-pass filtered regressor and xi",
         **INTERACTION_ROBUST.as_dict(),
-        "projection": {**INTERACTION_ROBUST_BOUNDS, "com_box": INTERACTION_ROBUST_COM_BOX},
+        "projection": dict(INTERACTION_ROBUST_BOUNDS),
         "compensator_rates": "rigid chain (J_c q̇_p)",
     }
     if bank_mu is not None:
         from iorac_mj.control.bmflc_robust import ROBUST_LEAKAGE
 
         out["bmflc_bank"] = {"mu": bank_mu, "leakage_per_s": ROBUST_LEAKAGE, "gain": "mu M_hat / (N dt^2)"}
+        # the cases with the BMFLC add the centre-of-mass rows to Θ
+        out["projection_with_bmflc"] = {**INTERACTION_ROBUST_BOUNDS, "com_box": INTERACTION_ROBUST_COM_BOX}
     return {"interaction_robust_adaptation": out}
 
 

@@ -139,7 +139,7 @@ TREMOR_STREAM = 16
 TIMESTEP = tawe.TIMESTEP
 #: the normalised bank gain μ of the BMFLC under --interaction-robust (docs/tawe.md T24.5):
 #: that law's estimated inertia runs 1.2–1.3x the true one, which scales the bank's loop
-#: gain; μ = 0.1 diverged (rigid and strap, 5 s), 0.05 on the strap (9.8 s), 0.03 ran
+#: gain, and the strap takes margin; μ = 0.05 and 0.04 diverged on the strap, 0.03 ran
 INTERACTION_ROBUST_MU = 0.03
 TREMOR_BAND_HZ = (2.0, 7.0)
 #: the wrist-model coefficient of the plant's two-joint wrist in the EKF's form (docs/tawe.md T2.3)
@@ -716,6 +716,7 @@ def adaptation_law(
             plant_parameters=not frozen,
             rest_gain=rest_gain,
             rest_leakage=ROBUST_LEAKAGE if rest_gain is not None else 0.0,
+            first_moment=model.bmflc is not None,
         )
     return robust_law(config, model, g, frozen)
 
