@@ -113,6 +113,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--kt", type=floats, default=DEFAULT_KT, help="strap stiffnesses KT [N/m]")
     p.add_argument("--no-strap", action="store_true", help="no strap runs (with --include-rigid)")
     p.add_argument("--stream", type=int, default=0, help="another misalignment draw per cell (default 0)")
+    p.add_argument(
+        "--cutoff-hz",
+        type=float,
+        default=None,
+        help="a design study: the interaction-robust filter's cutoff [Hz] (default the option's)",
+    )
     p.add_argument("--zeta", type=floats, default=DEFAULT_ZETA, help="damping ratios")
     p.add_argument("--max-mm", type=float, default=10.0, help="misalignment bound per axis [mm]")
     p.add_argument("--max-deg", type=float, default=10.0, help="misalignment bound per axis [deg]")
@@ -225,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.duration > 0 and args.seeds >= 1 and args.max_mm >= 0 and 0 <= args.max_deg < 90):
         print("tawe_stability_map: error: need duration > 0, seeds >= 1, 0 <= max-deg < 90", file=sys.stderr)
         return 2
+    if args.cutoff_hz is not None:  # the one constant every surface reads (docs/tawe.md T24.3)
+        from iorac_mj.control.adaptation import FilteredGradientConfig
+
+        study.INTERACTION_ROBUST = FilteredGradientConfig(cutoff_hz=args.cutoff_hz)
     args.out.mkdir(parents=True, exist_ok=True)
     runs: list[dict[str, Any]] = []
     start = time.perf_counter()

@@ -10,6 +10,8 @@ no outputs; about 1 minute on one core).
   and the loop with θ̂ frozen at points of that path (2-s runs from the start).
 * ``ablation``: the parts of the option alone and together (rigid-chain rates, filtered
   gradient, projection), 4-s runs, RMS error over 2–4 s.
+* ``cutoff``: the option with its filter's cutoff at 2, 5 and 10 Hz: four soft straps (10-s
+  runs, RMS over 5–10 s) and the weld (60-s runs, seeds 0 and 1, RMS after 10 s; about 3 min).
 """
 
 from __future__ import annotations
@@ -46,10 +48,10 @@ class MaskedGradient:
         return theta - self.gain * (Phi @ xi)
 
 
-def run(att: tawe.Attachment, duration: float, law=None, *, rigid_rates=False, theta0=None):
+def run(att: tawe.Attachment, duration: float, law=None, *, rigid_rates=False, theta0=None, seed=0):
     """(diverged_at or None, arrays) of one run; ``law(gains)`` builds the update (None: the
     study's), ``theta0`` and a law returning it unchanged freeze θ̂."""
-    config = study.TaweConfig(duration=duration, attachment=att)
+    config = study.TaweConfig(duration=duration, attachment=att, seed=seed)
     reference = study.reference_for(config, sample_count(duration, tawe.TIMESTEP))
     plant = tawe.TawePlant(attachment=att)
     model = tawe.TaweIORACModel(tawe.CONTROLLER_NO_WKI, tawe.load(), rigid_chain_rates=rigid_rates)
@@ -160,9 +162,39 @@ def ablation() -> None:
             )
 
 
+def cutoff() -> None:
+    straps = {
+        "300/0.2, 5 mm/4.6 deg": strap(300, 0.2, (0.005, -0.005, 0.005, 0.08, -0.08, 0.08)),
+        "500/0.3, 5 mm/5 deg": strap(500, 0.3, (0.005, 0.005, 0.005, 0.087, 0.087, 0.087)),
+        "300/0.2, 10 mm/9.7 deg": strap(300, 0.2, (0.01, -0.01, 0.01, 0.17, -0.17, 0.17)),
+        "1000/0.2, 10 mm/9.7 deg": strap(1000, 0.2, (-0.01, 0.01, 0.01, -0.17, 0.17, 0.17)),
+    }
+    for hz in (2.0, 5.0, 10.0):
+        config = FilteredGradientConfig(cutoff_hz=hz)
+
+        def law(gains, config=config):
+            return FilteredGradientAdaptation(
+                gains.gamma_inv,
+                gains.dt,
+                config,
+                identified=np.arange(19),
+                projection=study.interaction_robust_projection(),
+            )
+
+        for name, att in straps.items():
+            print(f"{hz:g} Hz {name:24s} {describe(*run(att, 10.0, law, rigid_rates=True), 5.0)}", flush=True)
+        for seed in (0, 1):
+            res = run(tawe.Attachment(), 60.0, law, rigid_rates=True, seed=seed)
+            print(f"{hz:g} Hz rigid weld, seed {seed}     {describe(*res, 10.0)}", flush=True)
+    for seed in (0, 1):
+        print(
+            f"study    rigid weld, seed {seed}     {describe(*run(tawe.Attachment(), 60.0, seed=seed), 10.0)}"
+        )
+
+
 def main(argv: list[str]) -> int:
     which = argv[0] if argv else "all"
-    parts = {"freeze": freeze, "path": path, "ablation": ablation}
+    parts = {"freeze": freeze, "path": path, "ablation": ablation, "cutoff": cutoff}
     if which not in (*parts, "all"):
         print(f"tawe_strap_mechanism: error: choose one of {', '.join(parts)}, all", file=sys.stderr)
         return 2
