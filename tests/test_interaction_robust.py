@@ -246,3 +246,13 @@ def test_benchmark_and_environment_take_the_option():
     assert TaweTrack().make_controller().inner.adaptation is None
     with pytest.raises(ConfigError, match="iorac_options: unknown"):
         TaweTrack(iorac_options={"gamma": 2})
+
+
+def test_benchmark_option_without_a_tawe_task_is_a_one_line_error(tmp_path, capsys):
+    from iorac_mj import bench
+
+    out = tmp_path / "bench"
+    assert bench.main(["--tasks", "wam_clean", "--interaction-robust", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--interaction-robust" in err and "none selected" in err
+    assert not out.exists()
