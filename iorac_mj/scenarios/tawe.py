@@ -39,6 +39,17 @@ def add_attachment_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_interaction_robust_option(parser: argparse.ArgumentParser) -> None:
+    """``--interaction-robust`` of every TAWE experiment (docs/tawe.md T24)."""
+    parser.add_argument(
+        "--interaction-robust",
+        action="store_true",
+        help="an update that stays stable on a compliant strap: the damping compensator on the rigid "
+        "chain's rates, the gradient on 5-Hz low-pass filtered regressor and xi, projected onto a "
+        "realisable hand and 0 <= b <= 0.2 (docs/tawe.md T24; default off: the study's law)",
+    )
+
+
 def attachment_from_args(args: argparse.Namespace) -> tawe.Attachment:
     """The :class:`~iorac_mj.robots.tawe.params.Attachment` of the parsed options (one-line
     ConfigError on bad values)."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,9 +30,12 @@ from iorac_mj import runtime
 from iorac_mj.control.adaptation import (
     ADAPTATIONS,
     ControlTermsIdentification,
+    FilteredGradientAdaptation,
+    FilteredGradientConfig,
     PolyhedralProjection,
     RobustAdaptation,
     RobustAdaptationConfig,
+    first_moment_constraints,
     pivot_inertia_constraints,
 )
 from iorac_mj.control.iorac import IORACController, IORACGains
@@ -42,7 +45,11 @@ from iorac_mj.paths import CAD_MESHES_ENV, MJCF_DIR
 from iorac_mj.robots import tawe
 from iorac_mj.scenarios.identifiability import tawe_report
 from iorac_mj.scenarios.metrics import window_stats
-from iorac_mj.scenarios.tawe import add_attachment_options, attachment_from_args
+from iorac_mj.scenarios.tawe import (
+    add_attachment_options,
+    add_interaction_robust_option,
+    attachment_from_args,
+)
 from iorac_mj.sim import (
     ArrayRecorder,
     ControlOutput,
@@ -100,8 +107,11 @@ class TaweConfig:
     attachment: tawe.Attachment = field(default_factory=tawe.Attachment)
     adaptation: str = "study"  # or "robust" (docs/tawe.md T19)
     projection: bool = True  # robust update only: project onto Θ (False: the ablation)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T24)
+    interaction_robust: bool = False
 
     def __post_init__(self) -> None:
+        check_interaction_robust(self.interaction_robust, self.adaptation, self.adapt)
         if self.adaptation not in ADAPTATIONS:
             raise ConfigError(
                 f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
@@ -207,13 +217,18 @@ class TaweTorqueController:
 
 def build_controller(config: TaweConfig, kin_model) -> TaweTorqueController:
     model = tawe.TaweIORACModel(
-        tawe.CONTROLLER_NO_WKI, kin_model, regressor_rotation=REGRESSOR_ROTATIONS[config.regressor]
+        tawe.CONTROLLER_NO_WKI,
+        kin_model,
+        regressor_rotation=REGRESSOR_ROTATIONS[config.regressor],
+        rigid_chain_rates=config.interaction_robust,
     )
     theta_true = true_parameters()
     theta0 = initial_parameters(config)
     gains = gains_for(config)
-    adaptation = None
-    if config.adaptation == "robust":
+    adaptation: RobustAdaptation | FilteredGradientAdaptation | None = None
+    if config.interaction_robust:
+        adaptation = interaction_robust_law(gains.gamma_inv, gains.dt)
+    elif config.adaptation == "robust":
         adaptation = RobustAdaptation(
             gains.gamma_inv,
             gains.dt,
@@ -242,15 +257,111 @@ def wrist_centre_offset(model: mujoco.MjModel | None = None) -> np.ndarray:
     return R.T @ (data.xpos[adjust] - data.xpos[hand])
 
 
-def robust_projection(n_theta: int = 19) -> PolyhedralProjection:
+def robust_projection(n_theta: int = 19, bounds: dict[str, float] | None = None) -> PolyhedralProjection:
     """Θ of ``--adaptation robust`` on the 19 plant parameters (m, I_f (6), μ1..μ3, b (9)):
     the hand's inertia about the wrist centre realisable, 0 ≤ m ≤ 2 kg, tr I_O bounded,
-    0 ≤ b ≤ 1 N·m·s/rad (:func:`~iorac_mj.control.adaptation.pivot_inertia_constraints`)."""
+    0 ≤ b ≤ 1 N·m·s/rad (:func:`~iorac_mj.control.adaptation.pivot_inertia_constraints`);
+    ``bounds``: other values of :data:`ROBUST_BOUNDS`' entries."""
     return PolyhedralProjection(
         *pivot_inertia_constraints(
-            n_theta, wrist_centre_offset(), damping_index=range(10, 19), **ROBUST_BOUNDS
+            n_theta, wrist_centre_offset(), damping_index=range(10, 19), **(bounds or ROBUST_BOUNDS)
         )
     )
+
+
+# ------------------------------------------------ interaction-robust adaptation (T24)
+#: the constants of ``--interaction-robust`` (docs/tawe.md T24.3), for every surface
+INTERACTION_ROBUST = FilteredGradientConfig()
+#: the plant parameters of TAWE's θ (hand 10, damping 9) that the filtered law adapts
+N_PLANT_PARAMETERS = 19
+#: Θ of ``--interaction-robust``: T19.2's set with the damping bounded by 0.2 N·m·s/rad
+#: (a compensator above the real damping injects energy, docs/tawe.md T24.2)
+INTERACTION_ROBUST_BOUNDS = {**ROBUST_BOUNDS, "b_max": 0.2}
+#: with a tremor bank adapting beside the hand: its centre of mass within ±8 cm per axis of
+#: the ArmIMU2AdjustFrame origin (docs/tawe.md T24.2, T24.5)
+INTERACTION_ROBUST_COM_BOX = 0.08
+
+
+def interaction_robust_projection(
+    n_theta: int = N_PLANT_PARAMETERS, first_moment: bool = False
+) -> PolyhedralProjection:
+    """Θ of ``--interaction-robust`` on the 19 plant parameters: :func:`robust_projection`'s
+    rows with :data:`INTERACTION_ROBUST_BOUNDS`; with ``first_moment`` also the weight's
+    first moment about the frame origin within ``m ×`` :data:`INTERACTION_ROBUST_COM_BOX`
+    per axis (:func:`~iorac_mj.control.adaptation.first_moment_constraints`)."""
+    A, b = pivot_inertia_constraints(
+        n_theta, wrist_centre_offset(), damping_index=range(10, 19), **INTERACTION_ROBUST_BOUNDS
+    )
+    if first_moment:
+        Ah, bh = first_moment_constraints(
+            n_theta, tawe.DEFAULT_PARAMETERS.tetrahedron_vertices(), INTERACTION_ROBUST_COM_BOX
+        )
+        A, b = np.vstack((A, Ah)), np.concatenate((b, bh))
+    return PolyhedralProjection(A, b)
+
+
+def check_interaction_robust(interaction_robust: bool, adaptation: str, adapt: bool = True) -> None:
+    """One-line ConfigError when ``--interaction-robust`` meets an option it replaces."""
+    if not interaction_robust:
+        return
+    if adaptation != "study":
+        raise ConfigError(
+            "--interaction-robust is its own parameter update: drop --adaptation robust (docs/tawe.md T24)"
+        )
+    if not adapt:
+        raise ConfigError(
+            "--interaction-robust changes the parameter update: it has no effect with --no-adapt"
+        )
+
+
+def interaction_robust_law(
+    gamma_inv: np.ndarray,
+    dt: float,
+    *,
+    plant_parameters: bool = True,
+    rest_gain: Callable[[], np.ndarray] | None = None,
+    rest_leakage: float = 0.0,
+    first_moment: bool = False,
+) -> FilteredGradientAdaptation:
+    """The update of ``--interaction-robust`` (docs/tawe.md T24): the projected gradient on
+    filtered Φ, ξ (:data:`INTERACTION_ROBUST`) on TAWE's 19 plant parameters (hand, damping:
+    the first entries of θ when ``plant_parameters``, none for a frozen-hand θ), projected
+    onto Θ of :func:`robust_projection` in the Γ⁻¹ metric; the other entries (the BMFLC
+    amplitudes) take the unfiltered step with ``rest_gain`` and ``rest_leakage``
+    (:class:`~iorac_mj.control.adaptation.FilteredGradientAdaptation`); ``first_moment``:
+    Θ with the centre-of-mass rows (:func:`interaction_robust_projection`; tawe_wki's cases
+    with the BMFLC). ``gamma_inv``: the
+    study's Γ⁻¹ diagonal; ``dt``: the control period [s]."""
+    n = N_PLANT_PARAMETERS if plant_parameters else 0
+    return FilteredGradientAdaptation(
+        gamma_inv,
+        dt,
+        INTERACTION_ROBUST,
+        identified=np.arange(n),
+        projection=interaction_robust_projection(n, first_moment) if n else None,
+        rest_gain=rest_gain,
+        rest_leakage=rest_leakage,
+    )
+
+
+def interaction_robust_record(interaction_robust: bool, bank_mu: float | None = None) -> dict[str, Any]:
+    """metrics.json config entry ``interaction_robust_adaptation`` (only with the option);
+    ``bank_mu``: tawe_wki's normalised BMFLC gain under the option (its leakage is T20's)."""
+    if not interaction_robust:
+        return {}
+    out: dict[str, Any] = {
+        "law": "projected gradient on low-pass filtered regressor and xi",
+        **INTERACTION_ROBUST.as_dict(),
+        "projection": dict(INTERACTION_ROBUST_BOUNDS),
+        "compensator_rates": "rigid chain (J_c q̇_p)",
+    }
+    if bank_mu is not None:
+        from iorac_mj.control.bmflc_robust import ROBUST_LEAKAGE
+
+        out["bmflc_bank"] = {"mu": bank_mu, "leakage_per_s": ROBUST_LEAKAGE, "gain": "mu M_hat / (N dt^2)"}
+        # the cases with the BMFLC add the centre-of-mass rows to Θ
+        out["projection_with_bmflc"] = {**INTERACTION_ROBUST_BOUNDS, "com_box": INTERACTION_ROBUST_COM_BOX}
+    return {"interaction_robust_adaptation": out}
 
 
 def adaptation_record(config: TaweConfig) -> dict[str, Any]:
@@ -270,6 +381,8 @@ def log_options(config: TaweConfig) -> dict[str, Any]:
     d = recorded_fields(config)
     if config.adaptation == "study":
         d.pop("adaptation")
+    if not config.interaction_robust:
+        d.pop("interaction_robust")
     if config.projection:
         d.pop("projection", None)
     return d
@@ -425,8 +538,9 @@ def run_one(
         info={"closure": dict(closure.worst), "interaction": interaction_metrics(interaction, att)},
     )
     res.metrics = run_metrics(res)
-    if controller.inner.adaptation is not None:  # how often Θ's boundary was met (robust update)
-        res.metrics["robust_adaptation"] = controller.inner.adaptation.diagnostics()
+    if controller.inner.adaptation is not None:  # how often Θ's boundary was met
+        key = "interaction_robust_adaptation" if config.interaction_robust else "robust_adaptation"
+        res.metrics[key] = controller.inner.adaptation.diagnostics()
     a = res.arrays
     res.metrics["identifiable"] = tawe_report(
         a["t"],
@@ -590,6 +704,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             help="with --adaptation robust: no projection onto a realisable hand (an ablation, "
             "docs/tawe.md T19.4)",
         )
+        add_interaction_robust_option(p)
         p.add_argument(
             "--cad-meshes",
             type=Path,
@@ -609,6 +724,7 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
             theta0=args.theta0,
             adaptation=args.adaptation,
             projection=not args.no_projection,
+            interaction_robust=args.interaction_robust,
             # absolute: the model resolves a relative mesh path against its own mesh folder
             cad_meshes=None if args.cad_meshes is None else args.cad_meshes.expanduser().resolve(),
             attachment=attachment_from_args(args),
@@ -671,7 +787,11 @@ class TaweStudy(Study[TaweConfig, TawePrepared]):
     ) -> dict[str, Any]:
         return {
             "experiment": self.name,
-            "config": {**recorded_fields(config), **adaptation_record(config)},
+            "config": {
+                **recorded_fields(config),
+                **adaptation_record(config),
+                **interaction_robust_record(config.interaction_robust),
+            },
             "n_samples": prepared.reference.n_samples,
             "mesh_log": prepared.mesh_log,
             "run": results[0].metrics,

@@ -55,7 +55,12 @@ from typing import Any
 import numpy as np
 
 from iorac_mj import runtime
-from iorac_mj.control.adaptation import ADAPTATIONS, RobustAdaptation, RobustAdaptationConfig
+from iorac_mj.control.adaptation import (
+    ADAPTATIONS,
+    FilteredGradientAdaptation,
+    RobustAdaptation,
+    RobustAdaptationConfig,
+)
 from iorac_mj.control.bmflc import BMFLC_VARIANTS, BmflcRegressor, bmflc_control_terms
 from iorac_mj.control.bmflc_robust import (
     ROBUST_FREQUENCIES_HZ,
@@ -103,10 +108,14 @@ from iorac_mj.studies.tawe import (
     InteractionRecorder,
     TaweTorqueController,
     add_attachment_options,
+    add_interaction_robust_option,
     attachment_from_args,
+    check_interaction_robust,
     interaction_arrow,
     interaction_metrics,
     interaction_note,
+    interaction_robust_law,
+    interaction_robust_record,
     robust_projection,
 )
 from iorac_mj.trajectories import HarmonicSignal, harmonic_reference, random_harmonic, read_reference_csv
@@ -128,6 +137,10 @@ TREMOR_SOURCES = (*TREMOR_MODELS, "csv")
 #: the second seed entry of the generated tremor models' Generator ([seed, 16], issue 16)
 TREMOR_STREAM = 16
 TIMESTEP = tawe.TIMESTEP
+#: the normalised bank gain μ of the BMFLC under --interaction-robust (docs/tawe.md T24.5):
+#: that law's estimated inertia runs 1.2–1.3x the true one, which scales the bank's loop
+#: gain, and the strap takes margin; μ = 0.05 and 0.04 diverged on the strap, 0.03 ran
+INTERACTION_ROBUST_MU = 0.03
 TREMOR_BAND_HZ = (2.0, 7.0)
 #: the wrist-model coefficient of the plant's two-joint wrist in the EKF's form (docs/tawe.md T2.3)
 TRUE_CW = 0.5
@@ -166,15 +179,18 @@ class TaweWkiConfig:
     tremor_model: str = "tones"  # fm, narrowband (docs/tawe.md T20.4), csv (tremor_csv)
     tremor_csv: str | None = None
     bmflc_mu: float = ROBUST_MU  # --bmflc robust: the normalised gain μ (docs/tawe.md T20.3)
+    #: the interaction-robust update and rigid-chain compensator rates (docs/tawe.md T24)
+    interaction_robust: bool = False
 
     def __post_init__(self) -> None:
+        check_interaction_robust(self.interaction_robust, self.adaptation)
         if self.adaptation not in ADAPTATIONS:
             raise ConfigError(
                 f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
             )
         if self.bmflc not in BMFLC_CHOICES:
             raise ConfigError(f"unknown BMFLC {self.bmflc!r}; choose one of {', '.join(BMFLC_CHOICES)}")
-        if self.bmflc == "robust" and self.adaptation != "robust":
+        if self.bmflc == "robust" and self.adaptation != "robust" and not self.interaction_robust:
             raise ConfigError(
                 "--bmflc robust runs on the robust adaptation (its gain is normalised by the estimated "
                 "inertia, which the study's law biases): drop --adaptation study (docs/tawe.md T20)"
@@ -183,8 +199,10 @@ class TaweWkiConfig:
             raise ConfigError(
                 f"unknown tremor model {self.tremor_model!r}; choose one of {', '.join(TREMOR_MODELS)}"
             )
-        if self.bmflc_mu != ROBUST_MU and self.bmflc != "robust":
-            raise ConfigError("--bmflc-mu sets the robust bank's gain: it needs --bmflc robust")
+        if self.bmflc_mu != ROBUST_MU and self.bmflc != "robust" and not self.interaction_robust:
+            raise ConfigError(
+                "--bmflc-mu sets the robust bank's gain: it needs --bmflc robust (or --interaction-robust)"
+            )
         if not (math.isfinite(self.bmflc_mu) and self.bmflc_mu > 0):
             raise ConfigError(f"--bmflc-mu must be a positive number, got {self.bmflc_mu}")
         if (self.tremor_model == "csv") != (self.tremor_csv is not None):
@@ -315,8 +333,11 @@ class WkiIORACModel(SeparateTerms):
         update: str,
         *,
         regressor_rotation: str = "hand",
+        rigid_chain_rates: bool = False,
     ):
-        self.base = tawe.TaweIORACModel(tawe.CONTROLLER_WKI, regressor_rotation=regressor_rotation)
+        self.base = tawe.TaweIORACModel(
+            tawe.CONTROLLER_WKI, regressor_rotation=regressor_rotation, rigid_chain_rates=rigid_chain_rates
+        )
         self.observer = observer
         self.bmflc = bmflc
         self.update = update
@@ -339,7 +360,10 @@ class WkiIORACModel(SeparateTerms):
         q = np.concatenate((est.q_wrist, measurement.q[3:9]))
         qd = np.concatenate((est.qd_wrist, measurement.qd[3:9]))
         q_c, qd_c = self.base.observe(Measurement(measurement.t, q, qd, measurement.sensors))
-        self.base.qd = np.asarray(measurement.qd, float).copy()  # damping compensator: true rates
+        # damping compensator: true rates (T14.9); with rigid_chain_rates those the rigid
+        # chain implies from the true wrist rates (the strap's relative motion left out)
+        qd_true = np.asarray(measurement.qd, float)
+        self.base.qd = self.base.Jc_study @ qd_true[:2] if self.base.rigid_chain_rates else qd_true.copy()
         if self.bmflc is not None:
             self.phi = self.bmflc(measurement.t)
         return q_c, qd_c
@@ -401,8 +425,15 @@ class FrozenHandModel(WkiIORACModel):
         theta_hand: np.ndarray,
         *,
         regressor_rotation: str = "hand",
+        rigid_chain_rates: bool = False,
     ):
-        super().__init__(observer, bmflc, update, regressor_rotation=regressor_rotation)
+        super().__init__(
+            observer,
+            bmflc,
+            update,
+            regressor_rotation=regressor_rotation,
+            rigid_chain_rates=rigid_chain_rates,
+        )
         n_hand = len(self.base.parameter_names)
         self.base.set_parameters(np.asarray(theta_hand, float))
         self.parameter_names = self.parameter_names[n_hand:]
@@ -514,16 +545,24 @@ def run_case(
         bmflc = BmflcRegressor(variant, frequencies_hz=np.linspace(2.0, 7.0, config.bmflc_frequencies))
     rotation = "hand_adjust" if config.adaptation == "robust" else "hand"
     n_bmflc = 0 if bmflc is None else bmflc.n_parameters
+    rigid_rates = config.interaction_robust
     if frozen:
         model: WkiIORACModel = FrozenHandModel(
-            observer, bmflc, config.bmflc_update, tawe.exact_parameters(), regressor_rotation=rotation
+            observer,
+            bmflc,
+            config.bmflc_update,
+            tawe.exact_parameters(),
+            regressor_rotation=rotation,
+            rigid_chain_rates=rigid_rates,
         )
         g = gains(config, n_bmflc)
         g = replace(g, gamma_inv=g.gamma_inv[len(model.base.parameter_names) :])
     else:
-        model = WkiIORACModel(observer, bmflc, config.bmflc_update, regressor_rotation=rotation)
+        model = WkiIORACModel(
+            observer, bmflc, config.bmflc_update, regressor_rotation=rotation, rigid_chain_rates=rigid_rates
+        )
         g = gains(config, n_bmflc)
-    iorac = IORACController(model, g, adaptation=robust_law(config, model, g, frozen))
+    iorac = IORACController(model, g, adaptation=adaptation_law(config, model, g, frozen))
     controller = TaweInputs(iorac, observer)
     recorder = ArrayRecorder(extras=WKI_EXTRAS + ("xi", "lyapunov"))
     interaction = InteractionRecorder()
@@ -549,8 +588,9 @@ def run_case(
         **case_metrics(arrays, wall, config.duration),
         "interaction": interaction_metrics(interaction, config.attachment),
     }
-    if iorac.adaptation is not None:  # how often Θ's boundary was met (robust update)
-        metrics["robust_adaptation"] = iorac.adaptation.diagnostics()
+    if iorac.adaptation is not None:  # how often Θ's boundary was met
+        key = "interaction_robust_adaptation" if config.interaction_robust else "robust_adaptation"
+        metrics[key] = iorac.adaptation.diagnostics()
     if diverged is not None:
         why = Undefined(f"the run diverged at t = {diverged.time:.3f} s")
         for key in ("rms_error", "max_error", "tremor_band_power"):
@@ -664,6 +704,28 @@ def robust_law(
     )
 
 
+def adaptation_law(
+    config: TaweWkiConfig, model: WkiIORACModel, g: IORACGains, frozen: bool = False
+) -> RobustAdaptation | FilteredGradientAdaptation | None:
+    """The case's parameter update (None: the study's gradient step): ``--interaction-robust``
+    (:func:`~iorac_mj.studies.tawe.interaction_robust_law` on the 19 plant parameters, the
+    BMFLC amplitudes with the study's step; a frozen-hand case has no plant parameters to
+    adapt: the study's step on the BMFLC), else :func:`robust_law`."""
+    if config.interaction_robust:
+        rest_gain = None
+        if model.bmflc is not None:
+            rest_gain = NormalisedBankGain(model.mass_matrix, model.bmflc.n_freq, config.bmflc_mu, g.dt)
+        return interaction_robust_law(
+            g.gamma_inv,
+            g.dt,
+            plant_parameters=not frozen,
+            rest_gain=rest_gain,
+            rest_leakage=ROBUST_LEAKAGE if rest_gain is not None else 0.0,
+            first_moment=model.bmflc is not None,
+        )
+    return robust_law(config, model, g, frozen)
+
+
 def issue16_record(config: TaweWkiConfig) -> dict[str, Any]:
     """metrics.json config entries of the robust designs (new keys)."""
     out: dict[str, Any] = {}
@@ -685,6 +747,8 @@ def log_options(config: TaweWkiConfig) -> dict[str, Any]:
     for key, default in ISSUE16_DEFAULTS.items():
         if d[key] == default:
             d.pop(key)
+    if not config.interaction_robust:
+        d.pop("interaction_robust")
     return d
 
 
@@ -911,15 +975,17 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         p.add_argument(
             "--bmflc-mu",
             type=runtime.positive_float,
-            default=ROBUST_MU,
-            help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}; the "
+            default=None,
+            help=f"with --bmflc robust: the normalised bank gain mu (default {ROBUST_MU}, "
+            f"{INTERACTION_ROBUST_MU} with --interaction-robust, docs/tawe.md T24.5; the "
             "simulated loop diverged above 0.11 on fm tremor, seed 0, docs/tawe.md T20.3)",
         )
         p.add_argument(
             "--bmflc-frequencies",
             type=int,
             default=None,
-            help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's; 26 with --bmflc robust)",
+            help="number of BMFLC frequencies, evenly from 2 to 7 Hz (default 16, the study's; 26 with --bmflc "
+            "robust or --interaction-robust)",
         )
         p.add_argument(
             "--cases",
@@ -932,13 +998,16 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             action="store_true",
             help="also run each case with the hand and damping parameters frozen (cases <case>_frozen)",
         )
+        add_interaction_robust_option(p)
         add_attachment_options(p)
 
     def configure(self, args: argparse.Namespace) -> TaweWkiConfig:
         cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
         robust_bank = args.bmflc == "robust"
-        if args.bmflc_frequencies is None:
-            args.bmflc_frequencies = ROBUST_FREQUENCIES_HZ.size if robust_bank else 16
+        if args.bmflc_frequencies is None:  # the leaky banks need the 0.2-Hz grid (docs/tawe.md T20.3, T24.5)
+            args.bmflc_frequencies = (
+                ROBUST_FREQUENCIES_HZ.size if robust_bank or args.interaction_robust else 16
+            )
         if args.bmflc_frequencies < 2:
             raise ConfigError(f"--bmflc-frequencies: need at least 2, got {args.bmflc_frequencies}")
         if args.bmflc_frequencies > MAX_BMFLC_FREQUENCIES:
@@ -1001,7 +1070,12 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
             adaptation=adaptation,
             tremor_model="csv" if args.tremor is not None else (args.tremor_model or "tones"),
             tremor_csv=None if args.tremor is None else str(args.tremor),
-            bmflc_mu=args.bmflc_mu,
+            bmflc_mu=(
+                args.bmflc_mu
+                if args.bmflc_mu is not None
+                else (INTERACTION_ROBUST_MU if args.interaction_robust else ROBUST_MU)
+            ),
+            interaction_robust=args.interaction_robust,
         )
 
     def prepare(self, config: TaweWkiConfig, out: runtime.OutputDir, progress: bool) -> WkiPrepared:
@@ -1073,7 +1147,11 @@ class TaweWkiStudy(Study[TaweWkiConfig, WkiPrepared]):
         ident = prepared.identification
         metrics: dict[str, Any] = {
             "experiment": PROG,
-            "config": {**config_dict(config), **issue16_record(config)},
+            "config": {
+                **config_dict(config),
+                **issue16_record(config),
+                **interaction_robust_record(config.interaction_robust, bank_mu=config.bmflc_mu),
+            },
             "identification": {
                 **ident.metrics,
                 "wall_time_s": ident.wall_time,
