@@ -34,8 +34,8 @@ import numpy as np
 
 from iorac_mj.interfaces import ReferenceSample
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios import tawe as study
 from iorac_mj.sim import sample_count
-from iorac_mj.studies import tawe as study
 
 
 def bare_loop(plant: tawe.TawePlant, steps: int, *, raw: bool) -> tuple[float, float]:

@@ -35,8 +35,8 @@ import numpy as np
 
 from iorac_mj.errors import SimulationError, UserError
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios import tawe as study
 from iorac_mj.sim import ArrayRecorder, sample_count, simulate
-from iorac_mj.studies import tawe as study
 
 LAWS = ("study", "interaction_robust")
 DEFAULT_KT = (300.0, 1000.0, 3000.0, 10000.0, 30000.0)

@@ -25,8 +25,8 @@ from iorac_mj.control.adaptation import FilteredGradientAdaptation, FilteredGrad
 from iorac_mj.control.iorac import IORACController
 from iorac_mj.errors import SimulationError
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios import tawe as study
 from iorac_mj.sim import ArrayRecorder, sample_count, simulate
-from iorac_mj.studies import tawe as study
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 from tawe_stability_map import strap  # noqa: E402

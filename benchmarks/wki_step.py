@@ -34,8 +34,8 @@ import numpy as np  # noqa: E402
 from iorac_mj.control.bmflc import BmflcRegressor, bmflc_control_terms  # noqa: E402
 from iorac_mj.estimation.wki import WristKinematicsEKF, controller_wrist_state, imu_measurement  # noqa: E402
 from iorac_mj.robots import tawe  # noqa: E402
+from iorac_mj.scenarios import tawe_wki as W  # noqa: E402
 from iorac_mj.sim import Measurement, sample_count  # noqa: E402
-from iorac_mj.studies import tawe_wki as W  # noqa: E402
 
 
 def best_us(func, n: int, passes: int = 5) -> float:

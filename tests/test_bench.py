@@ -194,8 +194,8 @@ def test_the_tawe_tasks_run_the_studies_runs():
     """In this process: a TAWE baseline through the benchmark's runner gives the arrays of
     the study's own run functions (same reference, tremor, EKF start, controller)."""
     from iorac_mj.robots import tawe
-    from iorac_mj.studies import tawe as no_wki
-    from iorac_mj.studies import tawe_wki
+    from iorac_mj.scenarios import tawe as no_wki
+    from iorac_mj.scenarios import tawe_wki
 
     task = TASKS["tawe_no_wki"]
     scenario = task.scenario(1, quick=True)
@@ -253,7 +253,7 @@ def test_a_tawe_task_with_a_strap_runs_the_studys_strap_run():
     the registry's task keeps the rigid weld."""
     import dataclasses
 
-    from iorac_mj.studies import tawe as no_wki
+    from iorac_mj.scenarios import tawe as no_wki
 
     att = strap_attachment()
     task = TASKS["tawe_no_wki"].with_attachment(att)
@@ -317,7 +317,7 @@ def test_the_strap_options_reach_the_tawe_leaderboard(leaderboard, cluster, tmp_
     assert "--misalignment=1,0,0,0,0,2" in command and f"`{command}`" in text
     # rerunning the recorded command's options gives the same attachment
     args = bench.parser().parse_args([*command.split()[3:-2], "--out", "x"])
-    from iorac_mj.studies.tawe import attachment_from_args
+    from iorac_mj.scenarios.tawe import attachment_from_args
 
     assert attachment_from_args(args) == att
 

@@ -25,6 +25,7 @@ from iorac_mj.control.bmflc_robust import (
     spectral_radius,
 )
 from iorac_mj.errors import UserError
+from iorac_mj.scenarios import tawe_wki as tawe_wki_scenario
 from iorac_mj.studies import tawe_wki
 from iorac_mj.studies.base import run_study, study_main
 from iorac_mj.trajectories import random_harmonic
@@ -161,10 +162,10 @@ def test_every_exact_hand_parameterisation_is_inside_the_tawe_set():
     """θ(m) = [m, I_O − m(|p|²1 − ppᵀ), …] reproduces the hand for every m (docs/tawe.md T19.2):
     the set constrains I_O, so the whole family with the true I_O is feasible."""
     from iorac_mj.robots import tawe
-    from iorac_mj.studies import tawe as S
+    from iorac_mj.scenarios import tawe as tawe_scenario
 
-    proj: PolyhedralProjection = S.robust_projection()
-    p = S.wrist_centre_offset()
+    proj: PolyhedralProjection = tawe_scenario.robust_projection()
+    p = tawe_scenario.wrist_centre_offset()
     hand = tawe.DEFAULT_PARAMETERS.hand
     c_O = p + np.array(hand.com)
     I_O = hand.tensor() + hand.mass * ((c_O @ c_O) * np.eye(3) - np.outer(c_O, c_O))
@@ -206,7 +207,7 @@ def test_consistent_rotation_makes_the_compensation_affine_in_theta():
 # tremor models
 # ---------------------------------------------------------------------------------------
 def study_tones(seed: int = 0):
-    return tawe_wki.draw_signals(seed).tremor
+    return tawe_wki_scenario.draw_signals(seed).tremor
 
 
 def test_tremor_models_carry_the_tones_power_in_their_band():
@@ -372,6 +373,7 @@ def test_tawe_no_wki_adaptation_option(tmp_path, capsys):
     the default run's log options carry no new key."""
     import argparse
 
+    from iorac_mj.scenarios import tawe as tawe_scenario
     from iorac_mj.studies import tawe as S
 
     study = S.TaweStudy()
@@ -381,10 +383,10 @@ def test_tawe_no_wki_adaptation_option(tmp_path, capsys):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--reference", default=None)
     robust = study.configure(parser.parse_args(["--adaptation", "robust"]))
-    assert robust.regressor == "consistent" and S.log_options(robust)["adaptation"] == "robust"
+    assert robust.regressor == "consistent" and tawe_scenario.log_options(robust)["adaptation"] == "robust"
     default = study.configure(parser.parse_args([]))
-    assert default.regressor == "original" and "adaptation" not in S.log_options(default)
-    assert S.adaptation_record(default) == {"adaptation": "study"}
+    assert default.regressor == "original" and "adaptation" not in tawe_scenario.log_options(default)
+    assert tawe_scenario.adaptation_record(default) == {"adaptation": "study"}
     out = tmp_path / "never"
     code = study_main(S.TaweStudy())(
         ["--duration", "0.2", "--adaptation", "robust", "--regressor", "original", "--out", str(out)]
@@ -400,14 +402,14 @@ def test_frozen_hand_model_terms_have_the_bmflc_rows_only():
     θ_k)."""
     from iorac_mj.robots import tawe
 
-    config = tawe_wki.TaweWkiConfig(identification=0.02)
-    signals = tawe_wki.draw_signals(0)
+    config = tawe_wki_scenario.TaweWkiConfig(identification=0.02)
+    signals = tawe_wki_scenario.draw_signals(0)
     plant = tawe.TawePlant()
-    snapshot, _ = tawe_wki.run_identification(config, signals, plant, False)
-    observer = tawe_wki.LoggingObserver(plant.model)
+    snapshot, _ = tawe_wki_scenario.run_identification(config, signals, plant, False)
+    observer = tawe_wki_scenario.LoggingObserver(plant.model)
     observer.reset(snapshot)
     bank = BmflcRegressor("study", ROBUST_FREQUENCIES_HZ)
-    model = tawe_wki.FrozenHandModel(observer, bank, "phi", tawe.exact_parameters())
+    model = tawe_wki_scenario.FrozenHandModel(observer, bank, "phi", tawe.exact_parameters())
     model.set_parameters(np.linspace(-0.01, 0.01, bank.n_parameters))
     plant.reset()
     _, qd = model.observe(plant.measure(0.0))
@@ -421,11 +423,13 @@ def test_frozen_hand_model_terms_have_the_bmflc_rows_only():
 def test_bmflc_mu_scales_the_bank_gain_and_is_recorded():
     """``--bmflc-mu``: the bank's per-tick gain is μ M̂_jj / (N Δt²) with the given μ, the
     config records it, and the default run's logs do not carry it."""
-    base = tawe_wki.TaweWkiConfig(identification=0.02, duration=0.02, bmflc="robust", adaptation="robust")
+    base = tawe_wki_scenario.TaweWkiConfig(
+        identification=0.02, duration=0.02, bmflc="robust", adaptation="robust"
+    )
     double = replace(base, bmflc_mu=2 * ROBUST_MU)
-    assert tawe_wki.issue16_record(double)["bmflc_robust"]["mu"] == 2 * ROBUST_MU
-    assert "bmflc_mu" not in tawe_wki.log_options(base)
-    assert tawe_wki.log_options(double)["bmflc_mu"] == 2 * ROBUST_MU
+    assert tawe_wki_scenario.robust_design_record(double)["bmflc_robust"]["mu"] == 2 * ROBUST_MU
+    assert "bmflc_mu" not in tawe_wki_scenario.log_options(base)
+    assert tawe_wki_scenario.log_options(double)["bmflc_mu"] == 2 * ROBUST_MU
 
     # the law the study builds for a (frozen-hand) bank case uses the configured μ
     from types import SimpleNamespace
@@ -433,13 +437,13 @@ def test_bmflc_mu_scales_the_bank_gain_and_is_recorded():
     M = np.diag([1.7, 1.5])
     model = SimpleNamespace(bmflc=SimpleNamespace(n_freq=26), mass_matrix=lambda: M)
     g = SimpleNamespace(gamma_inv=np.ones(4 * 26), dt=0.004)
-    gains = [tawe_wki.robust_law(c, model, g, frozen=True).rest_gain() for c in (base, double)]
+    gains = [tawe_wki_scenario.robust_law(c, model, g, frozen=True).rest_gain() for c in (base, double)]
     np.testing.assert_allclose(gains[1], 2 * gains[0])
     np.testing.assert_allclose(gains[0], NormalisedBankGain(lambda: M, 26, ROBUST_MU, 0.004)())
 
 
 def test_tawe_no_projection_ablation_is_robust_only_and_recorded():
-    from iorac_mj.studies import tawe as tawe_study
+    from iorac_mj.scenarios import tawe as tawe_study
 
     with pytest.raises(UserError, match="--adaptation robust"):
         tawe_study.TaweConfig(projection=False)

@@ -157,7 +157,7 @@ def test_tawe_env_steps_the_tawe_plant(task):
     study's tremor on the human inputs and the motor disturbance of the episode seed
     (drawn here by the study's own draw_signals), to 1e-12 over 0.2 s."""
     from iorac_mj.robots import tawe
-    from iorac_mj.studies import tawe_wki
+    from iorac_mj.scenarios import tawe_wki
     from iorac_mj.trajectories import sample_times
 
     env = make(
@@ -215,9 +215,9 @@ def _study_run(robot: str, seed: int, n_samples: int, env):
     """The model-based controller's run through iorac_mj.sim.simulate, ticking at t = 0."""
     from iorac_mj.robots import arm4d, tawe, wam
     from iorac_mj.scenarios import arm4d as arm4d_study
+    from iorac_mj.scenarios import tawe as tawe_study
     from iorac_mj.scenarios import wam as wam_study
     from iorac_mj.sim import ArrayRecorder, Reference, simulate
-    from iorac_mj.studies import tawe as tawe_study
 
     observe = None
     if robot == "arm4d":
@@ -387,7 +387,7 @@ def test_arm4d_randomisation_is_seeded_and_lands_in_the_model():
 
 def test_tawe_randomisation_of_the_human_and_the_tremor():
     from iorac_mj.robots import tawe
-    from iorac_mj.studies import tawe_wki
+    from iorac_mj.scenarios import tawe_wki
     from iorac_mj.trajectories import HarmonicSignal
 
     env = make("iorac_mj/TaweTremor-v0", randomize=True)

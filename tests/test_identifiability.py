@@ -15,8 +15,8 @@ from iorac_mj.robots import arm4d, tawe
 from iorac_mj.robots.arm4d import identifiable as arm4d_ident
 from iorac_mj.scenarios import identifiability as report
 from iorac_mj.scenarios.arm4d import Arm4DConfig, gamma_inv, reference_for, run_one
+from iorac_mj.scenarios.tawe import GAMMA, true_parameters
 from iorac_mj.sim import sample_count
-from iorac_mj.studies.tawe import GAMMA, true_parameters
 
 P = tawe.DEFAULT_PARAMETERS
 

@@ -14,8 +14,8 @@ import pytest
 from iorac_mj.control.adaptation import FilteredGradientAdaptation, FilteredGradientConfig
 from iorac_mj.errors import ConfigError, SimulationError
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios import tawe as S
 from iorac_mj.sim import ArrayRecorder, sample_count, simulate
-from iorac_mj.studies import tawe as S
 
 DT = 0.004
 
@@ -218,7 +218,7 @@ def test_no_wki_option_errors_are_one_line(tmp_path, capsys, argv, message):
 
 def test_wki_option_error_and_config(tmp_path, capsys):
     from experiments import tawe_wki
-    from iorac_mj.studies import tawe_wki as W
+    from iorac_mj.scenarios import tawe_wki as W
 
     out = tmp_path / "never"
     argv = ["--interaction-robust", "--adaptation", "robust", "--out", str(out), "--no-progress"]

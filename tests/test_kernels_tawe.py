@@ -29,8 +29,8 @@ from _tawe_common import rel_err
 from iorac_mj.robots import tawe
 from iorac_mj.robots.tawe.wrist import solve_wrist_split
 from iorac_mj.rotations import arcsin_cs, atan2_cs
+from iorac_mj.scenarios import tawe as study
 from iorac_mj.sim import Measurement
-from iorac_mj.studies import tawe as study
 
 REL = 1e-12
 ROOT = Path(__file__).resolve().parents[1]
@@ -384,7 +384,7 @@ def test_input_matrices_equal_the_jacobian_products(model):
 PROBE = r"""
 import hashlib, json, sys
 import numpy as np
-from iorac_mj.studies import tawe as study
+from iorac_mj.scenarios import tawe as study
 config = study.TaweConfig(duration=0.4)
 res = study.run_one(config, study.reference_for(config, 201), progress=False)
 digest = hashlib.sha256()

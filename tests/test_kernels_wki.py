@@ -227,8 +227,8 @@ def test_wki_controller_fused_terms_equal_its_separate_methods():
     """The WKI adapter's control_terms (the base model's fused pass + the BMFLC kernel)
     against its compensation / regressor / mass matrix (the reduced matrices)."""
     from iorac_mj.robots import tawe
+    from iorac_mj.scenarios import tawe_wki as W
     from iorac_mj.sim import Measurement
-    from iorac_mj.studies import tawe_wki as W
 
     plant = tawe.TawePlant()
     rng = np.random.default_rng(6)

@@ -2,8 +2,13 @@
 nothing is imported, so lazy imports inside functions count like the others).
 
 * robots, dynamics, estimation and control never import ``iorac_mj.sim``,
-  ``iorac_mj.studies`` or ``experiments`` (data flows robots → dynamics →
-  estimation/control → sim → logging → studies → experiments, never back);
+  ``iorac_mj.scenarios``, ``iorac_mj.studies`` or ``experiments`` (data flows robots → dynamics →
+  estimation/control → sim → scenarios → logs → studies, envs, bench → experiments, never back);
+* the environments and the benchmark (``iorac_mj.envs``, ``iorac_mj.bench``; not the sweep,
+  which runs each experiment's own pipeline) never import ``iorac_mj.studies`` or
+  ``experiments``: they build their
+  runs from ``iorac_mj.scenarios``, which imports none of the layers above it, and which the
+  runner (``iorac_mj.sim``) does not import;
 * dynamics imports none of robots, control and estimation;
 * no module imports or reads another project module's private (``_underscore``) names:
   ``from iorac_mj.x import _y``, ``x._y`` with ``x`` a project module; a private module
@@ -30,7 +35,20 @@ PACKAGE = ROOT / "iorac_mj"
 PROTOCOL_FILES = (PACKAGE / "interfaces.py", PACKAGE / "dynamics" / "reduced.py")
 
 LOWER_LAYERS = ("iorac_mj.robots", "iorac_mj.dynamics", "iorac_mj.estimation", "iorac_mj.control")
-UPPER = ("iorac_mj.sim", "iorac_mj.studies", "experiments")
+UPPER = ("iorac_mj.sim", "iorac_mj.scenarios", "iorac_mj.studies", "experiments")
+#: the surfaces above the scenarios: they build their runs from iorac_mj.scenarios, never
+#: from the experiments' studies (the sweep, which runs each experiment through its own
+#: pipeline, may import them)
+SURFACES = ("iorac_mj.envs", "iorac_mj.bench")
+SWEEP = "iorac_mj.bench.sweep"
+#: what the scenario layer sits below
+ABOVE_SCENARIOS = (
+    "iorac_mj.studies",
+    "iorac_mj.envs",
+    "iorac_mj.bench",
+    "iorac_mj.sweep",
+    "experiments",
+)
 NOT_FROM_DYNAMICS = ("iorac_mj.robots", "iorac_mj.control", "iorac_mj.estimation")
 PROBES = ("getattr", "hasattr", "setattr")
 # private members of other libraries' objects the code has to read (protobuf's message
@@ -109,6 +127,16 @@ def check_module(importer: str, source: str, modules, interface_members: set[str
             problems.append(
                 f"{line}: {importer} imports {target} (upward: robots/dynamics/estimation/control)"
             )
+        if (
+            within(importer, SURFACES)
+            and importer != SWEEP
+            and within(target, ("iorac_mj.studies", "experiments"))
+        ):
+            problems.append(f"{line}: {importer} imports {target} (the surfaces build runs from scenarios)")
+        if within(importer, ("iorac_mj.scenarios",)) and within(target, ABOVE_SCENARIOS):
+            problems.append(f"{line}: {importer} imports {target} (upward: scenarios)")
+        if within(importer, ("iorac_mj.sim",)) and within(target, ("iorac_mj.scenarios",)):
+            problems.append(f"{line}: {importer} imports {target} (the runner runs any scenario)")
         if within(importer, ("iorac_mj.dynamics",)) and within(target, NOT_FROM_DYNAMICS):
             problems.append(
                 f"{line}: {importer} imports {target} (dynamics imports no robot/control/estimation)"
@@ -231,6 +259,19 @@ BROKEN = {
         "def f(chain):\n    return chain._pts",
     ),
     "getattr probe": ("iorac_mj.sim", "f = getattr(model, 'control_terms', None)"),
+    "environment imports a study": (
+        "iorac_mj.envs.tawe",
+        "def f():\n    from iorac_mj.studies import tawe",
+    ),
+    "benchmark imports a study": (
+        "iorac_mj.bench.tasks",
+        "from iorac_mj.studies.wam import make_controller",
+    ),
+    "benchmark command imports a study": ("iorac_mj.bench", "import iorac_mj.studies.tawe"),
+    "scenario imports a study": ("iorac_mj.scenarios.arm4d", "from iorac_mj.studies.base import Study"),
+    "scenario imports an environment": ("iorac_mj.scenarios.tawe", "from iorac_mj import envs"),
+    "runner imports a scenario": ("iorac_mj.sim", "from iorac_mj.scenarios.core import Scenario"),
+    "control imports a scenario": ("iorac_mj.control.iorac", "from iorac_mj.scenarios import arm4d"),
     "hasattr probe": ("iorac_mj.studies.tawe", "ok = hasattr(chain, 'jacobian_into')"),
     "setattr from outside": ("iorac_mj.studies.base", "setattr(recorder, 'path', None)"),
 }
@@ -252,6 +293,10 @@ def test_allowed_patterns_pass():
         ("iorac_mj.envs.wam", "from iorac_mj.envs._tracking import TrackReference"),
         ("iorac_mj.dynamics.chain", "def f(self):\n    return self._pts, getattr(self, 'name')"),
         ("iorac_mj.robots.tawe.plant", "import datetime as _dt\nx = _dt.datetime"),
+        ("iorac_mj.envs.arm4d", "from iorac_mj.scenarios import arm4d"),
+        ("iorac_mj.bench.sweep", "from iorac_mj.studies.base import study_main"),
+        ("iorac_mj.studies.arm4d", "from iorac_mj.scenarios.arm4d import Arm4DConfig"),
+        ("iorac_mj.scenarios.core", "from iorac_mj.sim import simulate"),
     ]
     for importer, source in allowed:
         assert check_module(importer, source, FAKE_MODULES, INTERFACE_MEMBERS) == [], source

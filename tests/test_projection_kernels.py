@@ -16,8 +16,8 @@ from iorac_mj.dynamics.consistent import pseudo_inertia
 from iorac_mj.kernels import projection as K
 from iorac_mj.robots import arm4d
 from iorac_mj.scenarios import arm4d as S
+from iorac_mj.scenarios import tawe as T
 from iorac_mj.sim import sample_count
-from iorac_mj.studies import tawe as T
 
 
 def _min_eigenvalues(theta: np.ndarray) -> np.ndarray:

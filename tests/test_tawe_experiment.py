@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from iorac_mj.robots import tawe
+from iorac_mj.scenarios import tawe as tawe_scenario
 from iorac_mj.sim import Measurement
 from iorac_mj.studies import tawe as study
 from iorac_mj.studies.base import run_study
@@ -31,12 +32,12 @@ def test_true_parameters_reproduce_the_true_weights_and_damping():
     tawe.set_wrist_state(model, data, 0.2, -0.3, 0.8, -1.1)
     q, qd = tawe.study_state(model, data)
     ctrl = tawe.TaweIORACModel(model=model)
-    ctrl.set_parameters(study.true_parameters())
+    ctrl.set_parameters(tawe_scenario.true_parameters())
     ctrl.observe(Measurement(0.0, q, qd))
     truth = tawe.reduced_model(model=model).update(data.qpos.copy(), data.qvel.copy())
     np.testing.assert_allclose(ctrl.compensation(np.zeros(2), np.zeros(2)), -truth.h, rtol=1e-12, atol=1e-15)
     # the uncertain body's mass and moments about the frame origin are the hand's
-    theta = study.true_parameters()
+    theta = tawe_scenario.true_parameters()
     assert theta[0] == pytest.approx(0.656)
     assert np.all(
         np.linalg.eigvalsh(

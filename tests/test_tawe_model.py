@@ -369,7 +369,7 @@ def test_load_writes_dynamic_parameters_through_mjspec():
 
 @pytest.mark.skipif(os.environ.get("IORAC_MJ_SLOW") != "1", reason="a 60 s experiment; set IORAC_MJ_SLOW=1")
 def test_closure_over_the_60s_experiment():
-    from iorac_mj.studies import tawe as study
+    from iorac_mj.scenarios import tawe as study
 
     config = study.TaweConfig(duration=60.0, seed=0)
     reference = study.reference_for(config, 30001)

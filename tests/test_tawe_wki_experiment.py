@@ -84,3 +84,28 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, messag
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_no_projection_reaches_the_robust_update_and_only_it():
+    """``--no-projection`` (the robust update's ablation, as tawe_no_wki has it): the robust
+    law of every case is built without a projection, the record says so, the default run's
+    config keeps the projection; with the study's law it is one clear error."""
+    from iorac_mj.errors import ConfigError
+    from iorac_mj.scenarios import tawe_wki as scenario
+    from iorac_mj.studies.base import study_parser
+
+    study = tawe_wki.TaweWkiStudy()
+    parse = study_parser(study).parse_args
+    config = study.configure(parse(["--adaptation", "robust", "--no-projection", "--cases", "disturbance"]))
+    assert config.projection is False
+    assert scenario.robust_design_record(config)["robust_adaptation"]["projection"] == {
+        "set": "none (--no-projection)"
+    }
+    projected = study.configure(parse(["--adaptation", "robust", "--cases", "disturbance"]))
+    assert (
+        projected.projection is True
+        and "set" not in scenario.robust_design_record(projected)["robust_adaptation"]["projection"]
+    )
+    assert "projection" not in scenario.log_options(projected)  # default: the logs' bytes unchanged
+    with pytest.raises(ConfigError, match="robust update only"):
+        study.configure(parse(["--no-projection"]))

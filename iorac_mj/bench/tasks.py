@@ -1,9 +1,9 @@
-"""The benchmark's tasks: the studies' scenarios as fixed problems a controller is scored on.
+"""The benchmark's tasks: the scenarios as fixed problems a controller is scored on.
 
-A task builds, for a seed, the plant, the reference and the disturbance with the studies'
-own code (:mod:`iorac_mj.studies.arm4d`, :mod:`~iorac_mj.studies.tawe`,
-:mod:`~iorac_mj.studies.tawe_wki`, :mod:`~iorac_mj.studies.wam`), builds its baseline
-controllers with the studies' builders, runs any controller through the one runner
+A task builds, for a seed, the plant, the reference and the disturbance with the scenario
+layer (:mod:`iorac_mj.scenarios.arm4d`, :mod:`~iorac_mj.scenarios.tawe`,
+:mod:`~iorac_mj.scenarios.tawe_wki`, :mod:`~iorac_mj.scenarios.wam`, the code the experiments
+run), builds its baseline controllers with the same builders, runs any controller through the one runner
 (:func:`iorac_mj.sim.simulate`) with the study's timing, and scores the run:
 
 * every task: ``tracking_rms`` and ``tracking_rms_last10`` (RMS of q − r over the tracked
@@ -16,8 +16,8 @@ controllers with the studies' builders, runs any controller through the one runn
 * TAWE tremor: ``tremor_band_power`` (2–7 Hz error power) [rad²] and its reduction against
   IO-RAC without tremor model, per axis;
 * where the controller estimates the state (the baselines' EKFs): ``estimator_rms`` [rad];
-* TAWE: the human–exoskeleton interaction at every sample (:class:`iorac_mj.studies.tawe.InteractionRecorder`,
-  summarised by :func:`~iorac_mj.studies.tawe.interaction_metrics`): ``interaction_force_rms``
+* TAWE: the human–exoskeleton interaction at every sample (:class:`iorac_mj.scenarios.tawe.InteractionRecorder`,
+  summarised by :func:`~iorac_mj.scenarios.tawe.interaction_metrics`): ``interaction_force_rms``
   and ``_peak`` [N], ``interaction_moment_rms`` and ``_peak`` [N m] (magnitudes, on the hand,
   IMU2 frame), ``displacement_rms`` and ``_peak`` [m] of the attachment's relative
   translation (also ``rotation_rms``, ``rotation_peak`` [rad], ``interaction_power_rms`` [W]).
@@ -183,7 +183,7 @@ METRICS: dict[str, Metric] = {
     "displacement_peak": Metric("attachment displacement peak", "m", "lower", "its largest value"),
 }
 
-#: the interaction scores of the TAWE tasks: score → key of studies.tawe.interaction_metrics
+#: the interaction scores of the TAWE tasks: score → key of scenarios.tawe.interaction_metrics
 INTERACTION_SCORES = {
     "interaction_force_rms": "force_rms",
     "interaction_force_peak": "force_peak",
@@ -455,12 +455,12 @@ class TaweTask(Task):
         return tawe.TawePlant(model=tawe.load(scene=True, attachment=att), attachment=att)
 
     def recorders(self, scenario: TaskScenario) -> list[Recorder]:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         return [*super().recorders(scenario), study.InteractionRecorder()]
 
     def arrays(self, arrays: dict[str, np.ndarray], recorders: Sequence[Recorder]) -> dict[str, np.ndarray]:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         (rec,) = (r for r in recorders if isinstance(r, study.InteractionRecorder))
         arrays["interaction_wrench"] = rec.wrench
@@ -469,7 +469,7 @@ class TaweTask(Task):
         return arrays
 
     def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         out = super().evaluate(scenario, arrays)
         if "interaction_wrench" in arrays:
@@ -501,7 +501,7 @@ class TaweTask(Task):
 
     def scenario(self, seed: int, quick: bool) -> TaskScenario:
         from iorac_mj.robots import tawe
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         config = study.TaweConfig(
             duration=self.run_duration(quick),
@@ -524,7 +524,7 @@ class TaweTask(Task):
         )
 
     def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         return BuiltController(study.build_controller(scenario.context, scenario.info.model))
 
@@ -561,7 +561,7 @@ class TremorTask(TaweTask):
     )
 
     def scenario(self, seed: int, quick: bool) -> TaskScenario:
-        from iorac_mj.studies import tawe_wki as study
+        from iorac_mj.scenarios import tawe_wki as study
 
         duration = self.run_duration(quick)
         config = study.TaweWkiConfig(
@@ -596,7 +596,7 @@ class TremorTask(TaweTask):
     def baseline(self, name: str, scenario: TaskScenario) -> BuiltController:
         from iorac_mj.control.bmflc import BmflcRegressor
         from iorac_mj.control.iorac import IORACController
-        from iorac_mj.studies import tawe_wki as study
+        from iorac_mj.scenarios import tawe_wki as study
 
         config, signals = scenario.context.config, scenario.context.signals
         plant = scenario.plant
@@ -620,7 +620,7 @@ class TremorTask(TaweTask):
         )
 
     def evaluate(self, scenario: TaskScenario, arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-        from iorac_mj.studies import tawe_wki as study
+        from iorac_mj.scenarios import tawe_wki as study
 
         out = super().evaluate(scenario, arrays)
         power = study.tremor_band_power(arrays["q"][:, :2] - arrays["ref"])

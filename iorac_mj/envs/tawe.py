@@ -8,10 +8,10 @@ environments and in the dm_control domain alike.
 Tasks:
 
 * ``track``: follow the study's random reference in (q_RUD, q_FE) (docs/tawe.md T12.1,
-  :func:`iorac_mj.studies.tawe.reference_for` of the episode seed: A = 0.4, 0.2–0.4 Hz,
+  :func:`iorac_mj.scenarios.tawe.reference_for` of the episode seed: A = 0.4, 0.2–0.4 Hz,
   RUD × 0.5), from the closed pose at q_p = 0 at rest.
 * ``tremor``: the same with the study's tremor protocol (docs/tawe.md T12.1,
-  :func:`iorac_mj.studies.tawe_wki.draw_signals` of the episode seed): a tremor torque
+  :func:`iorac_mj.scenarios.tawe_wki.draw_signals` of the episode seed): a tremor torque
   (A = 0.2, 3–6 Hz) on the human inputs (u_RUD, u_FE) and a small disturbance
   (A = 0.01, 10–22 Hz) on the motors, both added at every plant step. The tracking
   error's tremor band (the study's 2–7 Hz, ``tawe_wki.TREMOR_BAND_HZ``; a causal Butterworth
@@ -28,7 +28,7 @@ joints]) [rad], ``joint_velocities`` q̇ (9) [rad/s], ``reference_angles`` and
 ``tremor_band_error`` (2) [rad]. Divergence: a wrist angle beyond ±π/2 (the hand folded
 at a right angle, the Euler angles' singularity for q_SP), an exoskeleton joint beyond ±2π,
 a rate above 50 rad/s. Residual controller: the study's IO-RAC without wrist
-identification (19 parameters, :func:`iorac_mj.studies.tawe.build_controller`, fed the
+identification (19 parameters, :func:`iorac_mj.scenarios.tawe.build_controller`, fed the
 true state), ticking at t = 0, 4 ms, …
 
 The plant is built by ``TawePlant(params, model=tawe.load(params, scene=True,
@@ -48,7 +48,7 @@ plant step): ``interaction_wrench`` (6,) = force [N] and moment about the IMU2 o
 exoskeleton's attachment frame from its rest frame on the hand; ``interaction_power`` [W]
 (exoskeleton → hand). The dm_control physics reads the same with ``physics.interaction()``.
 The residual controller's update: ``iorac_options`` = fields of
-:class:`~iorac_mj.studies.tawe.TaweConfig` among :data:`IORAC_OPTIONS`, e.g.
+:class:`~iorac_mj.scenarios.tawe.TaweConfig` among :data:`IORAC_OPTIONS`, e.g.
 ``{"interaction_robust": True}`` (the update that stays stable on a compliant strap,
 docs/tawe.md T24); default the study's.
 The randomisation may draw the strap's stiffness and the misalignment
@@ -176,7 +176,7 @@ class TaweTask(TrackingTask):
             is always True).
         attachment: the human–exoskeleton attachment (:func:`as_attachment`; default the
             study's rigid weld).
-        iorac_options: fields of :class:`~iorac_mj.studies.tawe.TaweConfig` for the
+        iorac_options: fields of :class:`~iorac_mj.scenarios.tawe.TaweConfig` for the
             residual IO-RAC controller, among :data:`IORAC_OPTIONS` (e.g.
             ``{"interaction_robust": True}``, docs/tawe.md T24); default the study's.
     """
@@ -296,12 +296,12 @@ class TaweTask(TrackingTask):
 
     def study_config(self):
         """The study's configuration of the residual controller (with ``iorac_options``)."""
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         return study.TaweConfig(**self.iorac_options)
 
     def make_controller(self) -> Controller:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         return study.build_controller(self.study_config(), robot.load())
 
@@ -315,7 +315,7 @@ class TaweTrack(TaweTask):
     def draw_signals(
         self, seed: int, ranges: Randomization | None, rng: np.random.Generator
     ) -> tuple[Reference, dict[str, Any]]:
-        from iorac_mj.studies import tawe as study
+        from iorac_mj.scenarios import tawe as study
 
         config = study.TaweConfig(seed=seed, duration=self.n_samples * self.timestep)
         return study.reference_for(config, self.n_samples), {}
@@ -331,7 +331,7 @@ class TaweTremor(TaweTask):
         super().__init__(**kwargs)
         from scipy.signal import butter, sosfilt
 
-        from iorac_mj.studies.tawe_wki import TREMOR_BAND_HZ
+        from iorac_mj.scenarios.tawe_wki import TREMOR_BAND_HZ
 
         self._sosfilt = sosfilt
         fs = 1.0 / self.control_timestep
@@ -345,7 +345,7 @@ class TaweTremor(TaweTask):
     def draw_signals(
         self, seed: int, ranges: Randomization | None, rng: np.random.Generator
     ) -> tuple[Reference, dict[str, Any]]:
-        from iorac_mj.studies import tawe_wki as study
+        from iorac_mj.scenarios import tawe_wki as study
 
         signals = study.draw_signals(seed)
         base = study.reference_samples(study.TaweWkiConfig(), signals, self.n_samples)
