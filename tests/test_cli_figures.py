@@ -114,7 +114,6 @@ def test_figures_fit_the_run_have_units_and_legends_beside(experiment, tmp_path,
         return save(fig, path, *args, **kwargs)
 
     monkeypatch.setattr(runtime, "save_figure_atomic", checked_save)
-    monkeypatch.setattr(wam_study, "save_figure_atomic", checked_save)
     make, argv = RUNS[experiment]
     out = tmp_path / "out"
     assert run_study(make(), [*argv, "--no-mcap", "--no-progress", "--out", str(out)]) == 0

@@ -1,0 +1,1 @@
+"""The experiments' figures, one module per study (PNG files in ``<out>/figures``)."""
