@@ -665,3 +665,30 @@ def test_arm4d_controller_options_as_keywords_equal_iorac_options():
     assert dm_env.task.logic.iorac_options == {"adaptation": "robust"}
     with pytest.raises(ConfigError, match="unknown option"):
         envs.load("arm4d", "hold", task_kwargs={"gains": "study"})
+
+
+def test_tawe_scenario_options_as_keywords():
+    """The TAWE environments take the scenario's options under the experiments' names:
+    ``strap="compliant", misalignment=(...)`` builds the same attachment as
+    ``tawe_no_wki --strap compliant --misalignment=...``, the controller options as
+    keywords equal ``iorac_options``; unknown names list both sets; two ways at once refused."""
+    from iorac_mj import envs
+    from iorac_mj.errors import ConfigError
+    from iorac_mj.scenarios.tawe import attachment_from_options
+
+    env = make("iorac_mj/TaweTrack-v0", time_limit=0.02, strap="compliant", misalignment=(2, 2, 2, 2, 2, 2))
+    expected = attachment_from_options("compliant", None, None, "2,2,2,2,2,2")
+    assert env.unwrapped.task.attachment == expected and expected.strap == "compliant"
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(2, np.float32))
+    assert np.all(np.isfinite(info["interaction_wrench"]))  # the strap's wrench is recorded
+    robust = make("iorac_mj/TaweTrack-v0", time_limit=0.02, interaction_robust=True)
+    assert robust.unwrapped.task.iorac_options == {"interaction_robust": True}
+    with pytest.raises(ConfigError, match="unknown option.*stiffness_kt.*attachment: strap"):
+        make("iorac_mj/TaweTrack-v0", stiffness_kt=3000)
+    with pytest.raises(ConfigError, match="either as attachment= or as strap"):
+        make("iorac_mj/TaweTrack-v0", strap="compliant", attachment={"kind": "compliant"})
+    with pytest.raises(ConfigError, match="--misalignment"):
+        make("iorac_mj/TaweTrack-v0", misalignment=(1, 2))
+    dm_env = envs.load("tawe", "tremor", task_kwargs={"strap": "compliant", "time_limit": 0.02})
+    assert dm_env.task.logic.attachment.strap == "compliant"

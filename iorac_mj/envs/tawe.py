@@ -67,7 +67,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_control.utils import containers, rewards
 
-from iorac_mj.envs.core import Episode, Randomization, Simulation, TrackingTask
+from iorac_mj.envs.core import Episode, Randomization, Simulation, TrackingTask, merge_options
 from iorac_mj.envs.dm_task import environment
 from iorac_mj.envs.gym_env import TrackingEnv
 from iorac_mj.envs.physics import RobotPhysics
@@ -75,6 +75,7 @@ from iorac_mj.errors import ConfigError
 from iorac_mj.interfaces import Controller, Plant, Reference
 from iorac_mj.robots import tawe as robot
 from iorac_mj.robots.inertial import LinkInertial
+from iorac_mj.scenarios import tawe as scenario
 from iorac_mj.trajectories import HarmonicSignal
 
 SUITE = containers.TaggedTasks()
@@ -98,8 +99,9 @@ STRAP_RANDOMIZATION: dict[str, tuple[float, float]] = {
 }
 
 
-#: the TaweConfig fields an environment's IO-RAC controller may take (``iorac_options``)
-IORAC_OPTIONS = ("interaction_robust",)
+#: the TaweConfig fields an environment's IO-RAC controller may take (keywords or
+#: ``iorac_options``): the scenario's controller options
+IORAC_OPTIONS = scenario.CONTROLLER_OPTIONS
 
 
 def as_attachment(value: robot.Attachment | Mapping[str, Any] | None) -> robot.Attachment:
@@ -179,6 +181,11 @@ class TaweTask(TrackingTask):
         iorac_options: fields of :class:`~iorac_mj.scenarios.tawe.TaweConfig` for the
             residual IO-RAC controller, among :data:`IORAC_OPTIONS` (e.g.
             ``{"interaction_robust": True}``, docs/tawe.md T24); default the study's.
+        **options: the scenario's options as keywords, named as the experiments name them:
+            the attachment's (``strap="compliant"``, ``strap_stiffness=(KT, KR)``,
+            ``strap_damping=(BT, BR)``, ``misalignment=(DX, DY, DZ, RX, RY, RZ)`` in mm and
+            degrees; instead of ``attachment=``) and the controller's (:data:`IORAC_OPTIONS`,
+            e.g. ``interaction_robust=True``; the same as ``iorac_options``).
     """
 
     domain = "tawe"
@@ -197,11 +204,13 @@ class TaweTask(TrackingTask):
         model_kwargs: dict[str, Any] | None = None,
         attachment: robot.Attachment | Mapping[str, Any] | None = None,
         iorac_options: Mapping[str, Any] | None = None,
+        **options: Any,
     ):
-        self.iorac_options = dict(iorac_options or {})
-        unknown = sorted(set(self.iorac_options) - set(IORAC_OPTIONS))
-        if unknown:
-            raise ConfigError(f"iorac_options: unknown {unknown}; choose from {', '.join(IORAC_OPTIONS)}")
+        strap = {k: options.pop(k) for k in scenario.ATTACHMENT_OPTIONS if k in options}
+        try:
+            self.iorac_options = merge_options(IORAC_OPTIONS, iorac_options, options)
+        except ConfigError as exc:  # the message names the attachment options too
+            raise ConfigError(f"{exc}; attachment: {', '.join(scenario.ATTACHMENT_OPTIONS)}") from None
         self.study_config()  # invalid values fail here, with the study's message
         self.plant_kwargs = dict(plant_kwargs or {})
         self.model_kwargs = dict(model_kwargs or {})
@@ -211,7 +220,9 @@ class TaweTask(TrackingTask):
             )
         if "attachment" in self.plant_kwargs or "attachment" in self.model_kwargs:
             raise ConfigError("give the attachment as attachment=, not in plant_kwargs or model_kwargs")
-        self.attachment = as_attachment(attachment)
+        if strap and attachment is not None:
+            raise ConfigError(f"give the attachment either as attachment= or as {', '.join(strap)}, not both")
+        self.attachment = scenario.attachment_from_options(**strap) if strap else as_attachment(attachment)
         super().__init__(time_limit=time_limit, randomize=randomize)
 
     def nominal_parameters(self) -> TaweSetup:
@@ -436,6 +447,7 @@ class TaweEnv(TrackingEnv):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
+        **options: Any,
     ):
         tasks = {"track": TaweTrack, "tremor": TaweTremor}
         if task not in tasks:
@@ -447,6 +459,7 @@ class TaweEnv(TrackingEnv):
             model_kwargs=model_kwargs,
             attachment=attachment,
             iorac_options=iorac_options,
+            **options,
         )
         super().__init__(
             logic,
@@ -467,6 +480,7 @@ def track(
     environment_kwargs: dict[str, Any] | None = None,
     attachment: robot.Attachment | Mapping[str, Any] | None = None,
     iorac_options: Mapping[str, Any] | None = None,
+    **options: Any,
 ) -> control.Environment:
     """Track the study's random wrist reference (q_RUD, q_FE) from the closed pose at q_p = 0
     (``attachment``: see :class:`TaweTask`; ``physics.interaction()`` reads its wrench)."""
@@ -476,6 +490,7 @@ def track(
         model_kwargs=model_kwargs,
         attachment=attachment,
         iorac_options=iorac_options,
+        **options,
     )
     return environment(logic, Physics, random, environment_kwargs)
 
@@ -489,6 +504,7 @@ def tremor(
     environment_kwargs: dict[str, Any] | None = None,
     attachment: robot.Attachment | Mapping[str, Any] | None = None,
     iorac_options: Mapping[str, Any] | None = None,
+    **options: Any,
 ) -> control.Environment:
     """Track the wrist reference against the study's tremor torque (reward: tracking and
     tremor-band error; ``attachment``: see :class:`TaweTask`)."""
@@ -498,5 +514,6 @@ def tremor(
         model_kwargs=model_kwargs,
         attachment=attachment,
         iorac_options=iorac_options,
+        **options,
     )
     return environment(logic, Physics, random, environment_kwargs)

@@ -69,6 +69,27 @@ REGRESSOR_ROTATIONS = {"original": "hand", "consistent": "hand_adjust"}
 THETA0_CHOICES = ("zero", "true", "exact")
 
 
+#: the TaweConfig fields that configure the model-based controller, by the names every
+#: surface uses (the experiments' --no-adapt, --regressor, --theta0, --adaptation,
+#: --no-projection, --interaction-robust; the environments' keywords)
+CONTROLLER_OPTIONS = ("adapt", "regressor", "theta0", "adaptation", "projection", "interaction_robust")
+#: the attachment's options by the names every surface uses (--strap, --strap-stiffness,
+#: --strap-damping, --misalignment; :func:`attachment_from_options`)
+ATTACHMENT_OPTIONS = ("strap", "strap_stiffness", "strap_damping", "misalignment")
+
+
+def attachment_from_options(
+    strap: str = "rigid",
+    strap_stiffness: str | Sequence[float] | None = None,
+    strap_damping: str | Sequence[float] | None = None,
+    misalignment: str | Sequence[float] | None = None,
+) -> tawe.Attachment:
+    """The attachment of the options :data:`ATTACHMENT_OPTIONS` (the command line's forms or
+    sequences: ``strap_stiffness = (KT, KR)`` [N/m, N·m/rad], ``misalignment`` [mm, deg]);
+    one-line ConfigError on bad values (:meth:`~iorac_mj.robots.tawe.Attachment.from_options`)."""
+    return tawe.Attachment.from_options(strap, strap_stiffness, strap_damping, misalignment)
+
+
 @dataclass
 class TaweConfig:
     """Everything that changes a TAWE no-WKI run's numbers (written into every output).
@@ -609,6 +630,4 @@ def add_interaction_robust_option(parser: argparse.ArgumentParser) -> None:
 def attachment_from_args(args: argparse.Namespace) -> tawe.Attachment:
     """The :class:`~iorac_mj.robots.tawe.params.Attachment` of the parsed options (one-line
     ConfigError on bad values)."""
-    return tawe.Attachment.from_options(
-        args.strap, args.strap_stiffness, args.strap_damping, args.misalignment
-    )
+    return attachment_from_options(args.strap, args.strap_stiffness, args.strap_damping, args.misalignment)
