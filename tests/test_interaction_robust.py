@@ -244,7 +244,7 @@ def test_benchmark_and_environment_take_the_option():
     env_task = TaweTrack(iorac_options={"interaction_robust": True})
     assert isinstance(env_task.make_controller().inner.adaptation, FilteredGradientAdaptation)
     assert TaweTrack().make_controller().inner.adaptation is None
-    with pytest.raises(ConfigError, match="iorac_options: unknown"):
+    with pytest.raises(ConfigError, match="unknown option.*gamma.*takes adapt"):
         TaweTrack(iorac_options={"gamma": 2})
 
 
