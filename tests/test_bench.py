@@ -301,6 +301,7 @@ def test_the_strap_options_reach_the_tawe_leaderboard(leaderboard, cluster, tmp_
     ]
     assert bench.main(argv) == 0
     doc = json.loads((out / "leaderboard.json").read_text())
+    assert doc["interaction_robust"] is False  # the run's update law is recorded beside the strap
     att = strap_attachment()
     assert doc["attachment"] == {
         "strap": "compliant",

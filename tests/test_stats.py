@@ -98,3 +98,18 @@ def test_leaderboard_counts_failures_and_pairs_by_seed():
     assert diff["n"] == 3 and diff["mean"] == pytest.approx((0.5 + 0.4 + 0.9) / 3)
     text = markdown(rows.values(), [task], 4, True, "python -m iorac_mj.bench")
     assert "3 (1 of 4 failed, " in text and "Paired differences against `iorac`" in text
+
+
+def test_leaderboard_json_records_the_update_law(tmp_path):
+    """leaderboard.json says which update the TAWE tasks' IO-RAC baselines ran
+    (``bench --interaction-robust``), beside the attachment."""
+    import json
+
+    from iorac_mj.bench.benchmark import write_outputs
+
+    for flag in (False, True):
+        out = tmp_path / str(flag)
+        out.mkdir()
+        write_outputs(out, ["tawe_no_wki"], [], 1, True, {}, "cmd", None, interaction_robust=flag)
+        doc = json.loads((out / "leaderboard.json").read_text())
+        assert doc["interaction_robust"] is flag and doc["attachment"] is None

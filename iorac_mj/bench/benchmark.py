@@ -367,7 +367,11 @@ def write_outputs(
     results: Mapping[str, dict[str, Any]],
     command: str,
     attachment: Any = None,
+    *,
+    interaction_robust: bool = False,
 ) -> list[dict[str, Any]]:
+    """results.csv, leaderboard.json (with the run's options: the TAWE tasks' attachment and
+    ``interaction_robust``), leaderboard.md and the figures; the leaderboard's rows."""
     rows = leaderboard(tasks, controllers, seeds, results)
     score_names: list[str] = []
     for r in results.values():
@@ -393,6 +397,7 @@ def write_outputs(
         "confidence": 0.95,
         "command": command,
         "attachment": attachment_doc(attachment),
+        "interaction_robust": bool(interaction_robust),
         "metrics": {m: vars(METRICS[m]) for m in METRICS},
         "rows": rows,
     }
@@ -500,7 +505,17 @@ def _run_bench(
     command = rerun_command(args, tasks, controllers)
     for name in ("results.csv", "leaderboard.json", "leaderboard.md", *(f"figures/{t}.png" for t in tasks)):
         folder.file(name)
-    rows = write_outputs(out, tasks, controllers, args.seeds, args.quick, results, command, attachment)
+    rows = write_outputs(
+        out,
+        tasks,
+        controllers,
+        args.seeds,
+        args.quick,
+        results,
+        command,
+        attachment,
+        interaction_robust=args.interaction_robust,
+    )
     failed = {k: r for k, r in results.items() if r["status"] == "failed"}
     print((out / "leaderboard.md").read_text())
     print(
