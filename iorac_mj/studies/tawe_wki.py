@@ -75,7 +75,8 @@ from iorac_mj.tremor import TREMOR_MODELS
 PROG = "tawe_wki"
 #: the configuration's defaults, the options' defaults (written once, in TaweWkiConfig)
 DEFAULTS = TaweWkiConfig()
-DESCRIPTION = __doc__.splitlines()[0]
+#: the experiment's one-line description (``--help``)
+DESCRIPTION = "TAWE with wrist kinematics identification and tremor suppression (paper Fig. 6, panels 4–6)."
 
 
 # ---------------------------------------------------------------------------------------
