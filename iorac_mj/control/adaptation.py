@@ -749,13 +749,13 @@ class FilteredGradientConfig:
     Attributes:
         cutoff_hz: λ_f/2π of the filter F on the regressor and on ξ [Hz]: above the
             reference band (0.2–0.4 Hz), below the strap's closed-loop ringing (≈ 25 Hz);
-            2 Hz lagged the weld's tracking (docs/tawe.md T24.3), 10 Hz let a soft strap
-            diverge.
+            2 Hz lagged the weld's tracking and 5 Hz cost its FE axis 1.25× (docs/tawe.md
+            T24.3), 10 Hz let a soft strap diverge.
         order: first-order sections of F (1: the design; 2 adds phase lag inside the
             adaptation loop and diverged, docs/tawe.md T24.4).
     """
 
-    cutoff_hz: float = 5.0
+    cutoff_hz: float = 7.0
     order: int = 1
 
     def as_dict(self) -> dict[str, float]:

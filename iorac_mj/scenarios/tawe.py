@@ -622,7 +622,7 @@ def add_interaction_robust_option(parser: argparse.ArgumentParser) -> None:
         "--interaction-robust",
         action="store_true",
         help="an update that stays stable on a compliant strap: the damping compensator on the rigid "
-        "chain's rates, the gradient on 5-Hz low-pass filtered regressor and xi, projected onto a "
+        "chain's rates, the gradient on 7-Hz low-pass filtered regressor and xi, projected onto a "
         "realisable hand and 0 <= b <= 0.2 (docs/tawe.md T24; default off: the study's law)",
     )
 
