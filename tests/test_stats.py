@@ -113,3 +113,36 @@ def test_leaderboard_json_records_the_update_law(tmp_path):
         write_outputs(out, ["tawe_no_wki"], [], 1, True, {}, "cmd", None, interaction_robust=flag)
         doc = json.loads((out / "leaderboard.json").read_text())
         assert doc["interaction_robust"] is flag and doc["attachment"] is None
+
+
+def test_benchmark_scenario_options_reach_the_tasks_and_are_checked(capsys, tmp_path):
+    """``bench --option NAME=VALUE``: parsed (flags, numbers, text), handed to the tasks whose
+    scenario takes it (their configuration builds with it), refused in one line otherwise."""
+    from iorac_mj.bench import benchmark
+    from iorac_mj.bench.tasks import TASKS, run_job
+    from iorac_mj.errors import ConfigError
+
+    options = benchmark.parse_options(["adaptation=robust", "projection=false", "c1=3", "theta0=true"])
+    assert options == {"adaptation": "robust", "projection": "false", "c1": "3", "theta0": "true"}
+    config = TASKS["arm4d_link4"].with_options(options).scenario(0, quick=True).context
+    # typed as the configuration's fields (theta0 is a word, projection a flag, c1 a number)
+    assert (config.adaptation, config.projection, config.c1, config.theta0) == ("robust", False, 3.0, "true")
+    scenario = TASKS["arm4d_link4"].with_options({"fidelity": "corrected"}).scenario(0, quick=True)
+    assert scenario.context.fidelity == "corrected" and scenario.first_tick == 0  # control from t = 0
+    with pytest.raises(ConfigError, match="option adapt: true or false"):
+        TASKS["arm4d_link4"].with_options({"adapt": "maybe"})
+    assert TASKS["arm4d_link4"].options == {}  # a copy
+    with pytest.raises(ConfigError, match="it takes: fidelity"):
+        TASKS["arm4d_link4"].with_options({"gains": "x"})
+    with pytest.raises(ConfigError, match="fidelity"):
+        TASKS["arm4d_link4"].with_options({"fidelity": "best"})  # the scenario's own check
+    with pytest.raises(ConfigError, match="no option adaptation .it takes: none"):
+        TASKS["tawe_tremor"].with_options({"adaptation": "robust"})
+    job = {"task": "arm4d_link4", "controller": "iorac", "baseline": True, "seed": 0, "quick": True}
+    plain, robust = run_job(job), run_job({**job, "options": {"adaptation": "robust"}})
+    assert plain["status"] == robust["status"] == "ok" and plain["scores"] != robust["scores"]
+    out = tmp_path / "b"
+    argv = ["--tasks", "wam_clean", "--option", "adaptation=robust", "--out", str(out), "--no-progress"]
+    assert benchmark.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no selected task takes it" in err and not out.exists()

@@ -101,6 +101,15 @@ def parser() -> runtime.OneLineParser:
     p.add_argument("--quick", action="store_true", help="short runs (CI)")
     add_attachment_options(p)  # the TAWE tasks' plant
     add_interaction_robust_option(p)  # the TAWE tasks' IO-RAC baselines
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a scenario option of the tasks that take it (repeatable), named as the experiments "
+        "name it: e.g. adaptation=robust, fidelity=corrected, plant=rigid, theta0=true (Arm4D, "
+        "tawe_no_wki; true/false for flags); recorded in leaderboard.json",
+    )
     add_cluster_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (new or empty)")
@@ -369,9 +378,11 @@ def write_outputs(
     attachment: Any = None,
     *,
     interaction_robust: bool = False,
+    options: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
-    """results.csv, leaderboard.json (with the run's options: the TAWE tasks' attachment and
-    ``interaction_robust``), leaderboard.md and the figures; the leaderboard's rows."""
+    """results.csv, leaderboard.json (with the run's options: the TAWE tasks' attachment,
+    ``interaction_robust`` and the scenario ``options`` of ``--option``), leaderboard.md and
+    the figures; the leaderboard's rows."""
     rows = leaderboard(tasks, controllers, seeds, results)
     score_names: list[str] = []
     for r in results.values():
@@ -398,6 +409,7 @@ def write_outputs(
         "command": command,
         "attachment": attachment_doc(attachment),
         "interaction_robust": bool(interaction_robust),
+        "options": dict(options or {}),
         "metrics": {m: vars(METRICS[m]) for m in METRICS},
         "rows": rows,
     }
@@ -424,6 +436,21 @@ def _write(path: Path, text: str) -> None:
 # ---------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------
+def parse_options(entries: Sequence[str]) -> dict[str, str]:
+    """``--option NAME=VALUE`` entries as a mapping of text values (each task converts them
+    to its scenario configuration's field types, :meth:`~iorac_mj.bench.tasks.Task.with_options`)."""
+    out: dict[str, str] = {}
+    for entry in entries:
+        name, sep, text = entry.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not name:
+            raise UserError(f"--option {entry!r}: expected NAME=VALUE (e.g. adaptation=robust)")
+        if name in out:
+            raise UserError(f"--option {name}: given twice")
+        out[name] = text.strip()
+    return out
+
+
 def _bench(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser().parse_args(argv)
@@ -435,6 +462,17 @@ def _bench(argv: Sequence[str] | None) -> int:
     if args.interaction_robust and not any(TASKS[t].takes_attachment for t in tasks):
         takers = ", ".join(n for n, t in TASKS.items() if t.takes_attachment)
         raise UserError(f"--interaction-robust sets the TAWE tasks' baselines ({takers}): none selected")
+    options = parse_options(args.option)
+    if options:
+        takers = [t for t in tasks if set(options) <= set(TASKS[t].option_names)]
+        if not takers:
+            raise UserError(
+                f"--option {', '.join(options)}: no selected task takes it ("
+                + "; ".join(f"{t}: {', '.join(TASKS[t].option_names) or 'none'}" for t in tasks)
+                + ")"
+            )
+        for t in takers:
+            TASKS[t].with_options(options)  # the scenario's own validation, before anything runs
     controllers = list(dict.fromkeys(args.controller))
     for spec in controllers:
         load_factory(spec)  # importable, callable: checked before anything starts
@@ -480,6 +518,9 @@ def _run_bench(
                     payload["attachment"] = dataclasses.asdict(attachment)
                 if task.takes_attachment and args.interaction_robust:
                     payload["interaction_robust"] = True
+                options = parse_options(args.option)
+                if options and set(options) <= set(task.option_names):
+                    payload["options"] = options
                 jobs.append((_key(task_name, name, seed), payload))
     # the long runs first: the last ones to finish are then short
     jobs.sort(key=lambda j: -TASKS[j[1]["task"]].cost * TASKS[j[1]["task"]].run_duration(args.quick))
@@ -515,6 +556,7 @@ def _run_bench(
         command,
         attachment,
         interaction_robust=args.interaction_robust,
+        options=parse_options(args.option),
     )
     failed = {k: r for k, r in results.items() if r["status"] == "failed"}
     print((out / "leaderboard.md").read_text())
@@ -542,6 +584,7 @@ def rerun_command(args: argparse.Namespace, tasks: Sequence[str], controllers: S
     parts += attachment_options(attachment_from_args(args))
     if args.interaction_robust:
         parts.append("--interaction-robust")
+    parts += [f"--option {o}" for o in args.option]
     parts.append("--out DIR")
     return " ".join(parts)
 

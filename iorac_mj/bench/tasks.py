@@ -50,6 +50,7 @@ from iorac_mj.interfaces import Controller, Measurement, Plant, Recorder, Refere
 from iorac_mj.robots import arm4d
 from iorac_mj.scenarios import arm4d as arm4d_scenario
 from iorac_mj.scenarios import registry
+from iorac_mj.scenarios import tawe as tawe_scenario
 from iorac_mj.scenarios.core import Scenario
 from iorac_mj.sim import sample_count
 
@@ -234,6 +235,24 @@ def _nan_rms(x: np.ndarray) -> float:
     return _rms(x[np.isfinite(x)])
 
 
+def _option_value(name: str, value: Any, type_name: str) -> Any:
+    """``value`` (text from the command line, or already typed) as the field's type."""
+    if not isinstance(value, str):
+        return value
+    text = value.strip()
+    if type_name.startswith("bool"):
+        if text.lower() not in ("true", "false"):
+            raise ConfigError(f"option {name}: true or false, got {value!r}")
+        return text.lower() == "true"
+    for kind in ("int", "float"):
+        if type_name.startswith(kind):
+            try:
+                return int(text) if kind == "int" else float(text)
+            except ValueError:
+                raise ConfigError(f"option {name}: a number, got {value!r}") from None
+    return text
+
+
 class HumanInputGuard:
     """Recorder that stops a run whose controller drives inputs outside ``actuated``."""
 
@@ -295,6 +314,29 @@ class Task:
         """This task with its IO-RAC baselines on the ``--interaction-robust`` update
         (docs/tawe.md T24), a copy; tasks without a strap (``takes_attachment`` False) refuse."""
         raise ConfigError(f"{self.name}: --interaction-robust is an option of the TAWE tasks only")
+
+    #: the scenario options the task takes (``bench --option NAME=VALUE``): fields of its
+    #: scenario's configuration, named as the experiments name them
+    option_names: tuple[str, ...] = ()
+    #: the options given (:meth:`with_options`)
+    options: Mapping[str, Any] = {}
+
+    #: the scenario's configuration class (the options' types)
+    config_class: Any = None
+
+    def with_options(self, options: Mapping[str, Any]) -> Task:
+        """This task with the scenario options ``options`` (a copy): text values converted to
+        the configuration field's type (``true``/``false`` for a flag, numbers), checked by
+        building the scenario once; an option it does not take is one ConfigError."""
+        unknown = sorted(set(options) - set(self.option_names))
+        if unknown:
+            takes = ", ".join(self.option_names) or "none"
+            raise ConfigError(f"{self.name}: no option {', '.join(unknown)} (it takes: {takes})")
+        types = {f.name: str(f.type) for f in dataclasses.fields(self.config_class)} if options else {}
+        task = copy.copy(self)
+        task.options = {k: _option_value(k, v, types[k]) for k, v in options.items()}
+        task.scenario(0, quick=True)  # the scenario's own validation, one line
+        return task
 
     def scenario(self, seed: int, quick: bool) -> TaskScenario:
         """The plant, reference and disturbance of ``seed``."""
@@ -364,6 +406,8 @@ class Arm4DTask(Task):
 
     robot = "arm4d"
     cost = 0.07
+    option_names = (*arm4d_scenario.CONTROLLER_OPTIONS, "plant", "c1")
+    config_class = arm4d_scenario.Arm4DConfig
 
     def __init__(self, name: str, scenario: str, description: str, duration: float, feedbacks: Sequence[str]):
         self.name = name
@@ -377,7 +421,7 @@ class Arm4DTask(Task):
 
     def scenario(self, seed: int, quick: bool) -> TaskScenario:
         config = arm4d_scenario.Arm4DConfig(
-            scenario=self.scenario_name, duration=self.run_duration(quick), seed=seed
+            scenario=self.scenario_name, duration=self.run_duration(quick), seed=seed, **self.options
         )
         info = TaskInfo(
             name=self.name,
@@ -426,6 +470,9 @@ class TaweTask(Task):
     cost = 0.21
     metrics = ("tracking_rms", "tracking_rms_last10", "effort_rms", *INTERACTION_METRICS)
     takes_attachment = True
+    # the scenario's controller options but --interaction-robust (the benchmark's own flag)
+    option_names = tuple(o for o in tawe_scenario.CONTROLLER_OPTIONS if o != "interaction_robust")
+    config_class = tawe_scenario.TaweConfig
     #: the plant's attachment (None: the study's rigid weld; :meth:`with_attachment`)
     attachment: Any = None
     #: the IO-RAC baselines on the interaction-robust update (:meth:`with_interaction_robust`)
@@ -508,6 +555,7 @@ class TaweTask(Task):
             seed=seed,
             attachment=self.plant_attachment(),
             interaction_robust=self.interaction_robust,
+            **self.options,
         )
         reference = study.reference_for(config, sample_count(config.duration, tawe.TIMESTEP))
         plant = self.plant()  # as study.run_one
@@ -542,6 +590,7 @@ class TremorTask(TaweTask):
     wrist angles in ``measurement.q`` (and the IMUs in ``measurement.sensors``)."""
 
     name = "tawe_tremor"
+    option_names = ()  # its configuration is the WKI study's (tawe_wki's own options)
     description = "TAWE with tremor and disturbance, wrist seen through the WKI EKF"
     duration = 60.0
     quick_duration = 1.0
@@ -815,8 +864,9 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
     """One (task, controller, seed) run: ``status`` (``ok`` or ``skipped``: the factory
     returned None), ``scores`` and ``wall_s``. Raises when the run fails. ``job`` may hold
     ``attachment``: the fields of a :class:`~iorac_mj.robots.tawe.Attachment` for a task
-    that takes one (plain data: jobs travel to the workers), and ``interaction_robust``
-    (true: the TAWE baselines on that update, :meth:`Task.with_interaction_robust`)."""
+    that takes one (plain data: jobs travel to the workers), ``interaction_robust``
+    (true: the TAWE baselines on that update, :meth:`Task.with_interaction_robust`) and
+    ``options`` (the scenario options, :meth:`Task.with_options`)."""
     import time
 
     task = TASKS[job["task"]]
@@ -826,6 +876,8 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
         task = task.with_attachment(tawe.Attachment(**job["attachment"]))
     if job.get("interaction_robust"):
         task = task.with_interaction_robust(True)
+    if job.get("options"):
+        task = task.with_options(job["options"])
     scenario = task.scenario(int(job["seed"]), bool(job["quick"]))
     name = job["controller"]
     if job["baseline"]:
