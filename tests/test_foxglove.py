@@ -24,6 +24,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from iorac_mj.errors import ConfigError, SimulationError, UserError
 from iorac_mj.logs import (
     DEFAULT_EPOCH_NS,
+    LogSettings,
     McapRecorder,
     ReferencePointMarker,
     SiteMarkers,
@@ -389,6 +390,17 @@ def test_bad_input_gives_one_line_errors_and_no_file(tmp_path):
     for bad in ({"tf_rate": 0}, {"estimates_rate": -1.0}, {"state_rate": float("nan")}, {"scene_period": 0}):
         with pytest.raises(ConfigError, match=next(iter(bad))):
             McapRecorder(tmp_path / "x.mcap", **bad)
+        with pytest.raises(ConfigError, match=next(iter(bad))):  # the settings validate themselves
+            LogSettings(**bad)
+    with pytest.raises(ConfigError, match="compression must be one of"):
+        LogSettings(compression="gzip")
+    with pytest.raises(ConfigError, match="unknown argument.*tf_hz"):
+        McapRecorder(tmp_path / "x.mcap", tf_hz=10)
+    # a settings object and single fields as keywords: the keywords replace its fields
+    rec = McapRecorder(
+        tmp_path / "x.mcap", settings=LogSettings(tf_rate=25.0, batch_period=2.0), batch_period=1.0
+    )
+    assert (rec.settings.tf_rate, rec.settings.batch_period, rec.tf_rate) == (25.0, 1.0, 25.0)
     with pytest.raises(ConfigError, match="true_parameters"):
         simulate(
             plant,

@@ -7,7 +7,7 @@ The names a study or a reader of the logs needs are importable from here.
 """
 
 from iorac_mj.logs.metadata import MODEL_FILES_PREFIX, MODEL_XML_ATTACHMENT, package_versions
-from iorac_mj.logs.recorder import McapRecorder, mujoco_warnings
+from iorac_mj.logs.recorder import LogSettings, McapRecorder, mujoco_warnings
 from iorac_mj.logs.scene import (
     ReferencePointMarker,
     SiteMarkers,
@@ -50,6 +50,7 @@ __all__ = [
     "TOPIC_TF",
     "WORLD_FRAME",
     "ControlState",
+    "LogSettings",
     "McapRecorder",
     "NamedValue",
     "ParameterEstimate",

@@ -70,10 +70,12 @@ What a log carries besides its messages:
   anti-aliasing (replay's defaults), package versions (``versions``, JSON).
 """
 
+import dataclasses
 import json
 import math
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -195,6 +197,69 @@ def _encode_vector(values: np.ndarray, names: Sequence[str], cls: Any) -> Rows:
     return rows
 
 
+@dataclass(frozen=True)
+class LogSettings:
+    """How a log is sampled and written (the same for every study; a study's own choices,
+    its markers, model, camera, are :class:`McapRecorder`'s arguments).
+
+    Attributes:
+        tf_rate: rate of ``/tf`` and ``/markers`` [Hz]; rounded to a whole number of plant
+            steps.
+        scene_period: period of re-sending ``/scene`` [s] (so that seeking shows the scene).
+        estimates_rate: rate of ``/estimates`` [Hz].
+        state_rate: rate of ``/joint_states``, ``/reference`` and ``/control`` [Hz]; ``None``:
+            every control tick. A lower rate keeps every n-th tick (smaller files for long runs).
+        epoch_ns: Unix time [ns] of simulated time zero.
+        geom_groups: geom groups drawn in ``/scene`` (MuJoCo shows 0-2 by default).
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
+        scene_bytes_per_second: budget for re-sending ``/scene`` [bytes per simulated
+            second]; a larger scene is re-sent less often (a WARNING in ``/log`` says so).
+        batch_period: longest simulated time between batch writes [s].
+        chunk_bytes: aim of a batch's size (one MCAP chunk, before compression) [bytes];
+            after each batch the next one is made as long as that size allows, from the
+            bytes per sample so far (deterministic: it depends on the messages only).
+
+    Raises:
+        ConfigError: a rate, period or size that is not a positive number, or an unknown
+            compression.
+    """
+
+    tf_rate: float = 50.0
+    scene_period: float = 1.0
+    estimates_rate: float = 50.0
+    state_rate: float | None = None
+    epoch_ns: int = DEFAULT_EPOCH_NS
+    geom_groups: tuple[int, ...] = (0, 1, 2)
+    compression: str = "zstd"
+    scene_bytes_per_second: float = 1e6
+    batch_period: float = 10.0
+    chunk_bytes: int = 4 << 20
+
+    def __post_init__(self) -> None:
+        for what, rate in (
+            ("tf_rate", self.tf_rate),
+            ("estimates_rate", self.estimates_rate),
+            ("state_rate", self.state_rate),
+        ):
+            if rate is not None or what != "state_rate":
+                _every(rate, 1.0, what)  # validates: a positive number of Hz
+        if not (isinstance(self.scene_period, (int, float)) and self.scene_period > 0):
+            raise ConfigError(f"scene_period must be a positive number of seconds, got {self.scene_period!r}")
+        if not (isinstance(self.scene_bytes_per_second, (int, float)) and self.scene_bytes_per_second > 0):
+            raise ConfigError(f"scene_bytes_per_second must be positive, got {self.scene_bytes_per_second!r}")
+        period = self.batch_period
+        if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+            raise ConfigError(f"batch_period must be a positive number of seconds, got {period!r}")
+        if not (isinstance(self.chunk_bytes, int) and self.chunk_bytes > 0):
+            raise ConfigError(f"chunk_bytes must be a positive number of bytes, got {self.chunk_bytes!r}")
+        if self.compression not in COMPRESSIONS:
+            raise ConfigError(f"compression must be one of {sorted(COMPRESSIONS)}, got {self.compression!r}")
+
+
+#: chunk compression name → the MCAP writer's
+COMPRESSIONS = {"zstd": "zstd", "lz4": "lz4", "none": ""}
+
+
 class McapRecorder:
     """Recorder writing one MCAP file per run (see the module docstring for the topics).
 
@@ -210,22 +275,12 @@ class McapRecorder:
 
     Args:
         path: output file (``.mcap``); its folder must exist and be writable.
-        tf_rate: rate of ``/tf`` and ``/markers`` [Hz]; rounded to a whole number of plant
-            steps.
-        scene_period: period of re-sending ``/scene`` [s] (so that seeking shows the scene).
-        estimates_rate: rate of ``/estimates`` [Hz].
-        state_rate: rate of ``/joint_states``, ``/reference`` and ``/control`` [Hz]; default
-            ``None``: every control tick. A lower rate keeps every n-th tick (smaller files
-            for long runs).
+        settings: how the log is sampled and written (:class:`LogSettings`); keywords named
+            as its fields (``batch_period=0.3``) replace single fields.
         markers: :class:`SiteMarkers`, :class:`ReferencePointMarker` and
             :class:`WrenchArrow` to draw.
         model_path: MJCF file of the plant's model, named in the metadata; its content is
             attached when the plant cannot give its spec (:meth:`Plant.model_spec`).
-        epoch_ns: Unix time [ns] of simulated time zero.
-        geom_groups: geom groups drawn in ``/scene`` (MuJoCo shows 0-2 by default).
-        compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
-        scene_bytes_per_second: budget for re-sending ``/scene`` [bytes per simulated
-            second]; a larger scene is re-sent less often (a WARNING in ``/log`` says so).
         reference_names: names of the reference coordinates (``/reference`` joint names);
             default: the measured coordinates' names when the reference has as many,
             else ``r0, r1, ...``. A reference with fewer coordinates than the measurement
@@ -234,10 +289,6 @@ class McapRecorder:
             tracking error is ``q - r`` when the dimensions agree, else empty.
         camera, multisampling: the video's camera and anti-aliasing, written into the
             metadata as the defaults of :mod:`iorac_mj.replay`.
-        batch_period: longest simulated time between batch writes [s].
-        chunk_bytes: aim of a batch's size (one MCAP chunk, before compression) [bytes];
-            after each batch the next one is made as long as that size allows, from the
-            bytes per sample so far (deterministic: it depends on the messages only).
         layout: write the Foxglove layout beside the log.
     """
 
@@ -245,46 +296,30 @@ class McapRecorder:
         self,
         path: str | os.PathLike,
         *,
-        tf_rate: float = 50.0,
-        scene_period: float = 1.0,
-        estimates_rate: float = 50.0,
-        state_rate: float | None = None,
+        settings: LogSettings | None = None,
         markers: Sequence[SiteMarkers | ReferencePointMarker | WrenchArrow] | None = None,
         model_path: str | os.PathLike | None = None,
-        epoch_ns: int = DEFAULT_EPOCH_NS,
-        geom_groups: Sequence[int] = (0, 1, 2),
-        compression: str = "zstd",
-        scene_bytes_per_second: float = 1e6,
         reference_names: Sequence[str] | None = None,
         camera: str | None = None,
         multisampling: int | None = None,
-        batch_period: float = 10.0,
-        chunk_bytes: int = 4 << 20,
         layout: bool = True,
+        **setting: Any,
     ):
         self.path = Path(path)
-        for what, rate in (
-            ("tf_rate", tf_rate),
-            ("estimates_rate", estimates_rate),
-            ("state_rate", state_rate),
-        ):
-            if rate is not None or what != "state_rate":
-                _every(rate, 1.0, what)  # validates: a positive number of Hz
-        self.tf_rate = tf_rate
-        self.estimates_rate = estimates_rate
-        self.state_rate = state_rate
-        if not (isinstance(scene_period, (int, float)) and scene_period > 0):
-            raise ConfigError(f"scene_period must be a positive number of seconds, got {scene_period!r}")
-        self.scene_period = float(scene_period)
-        if not (isinstance(scene_bytes_per_second, (int, float)) and scene_bytes_per_second > 0):
-            raise ConfigError(f"scene_bytes_per_second must be positive, got {scene_bytes_per_second!r}")
-        self.scene_bytes_per_second = float(scene_bytes_per_second)
-        if not (isinstance(batch_period, (int, float)) and math.isfinite(batch_period) and batch_period > 0):
-            raise ConfigError(f"batch_period must be a positive number of seconds, got {batch_period!r}")
-        self.batch_period = float(batch_period)
-        if not (isinstance(chunk_bytes, int) and chunk_bytes > 0):
-            raise ConfigError(f"chunk_bytes must be a positive number of bytes, got {chunk_bytes!r}")
-        self.chunk_bytes = chunk_bytes
+        unknown = sorted(set(setting) - {f.name for f in dataclasses.fields(LogSettings)})
+        if unknown:
+            raise ConfigError(f"McapRecorder: unknown argument(s) {', '.join(unknown)}")
+        if "geom_groups" in setting:
+            setting["geom_groups"] = tuple(setting["geom_groups"])
+        self.settings = dataclasses.replace(settings or LogSettings(), **setting)
+        st = self.settings
+        self.tf_rate = st.tf_rate
+        self.estimates_rate = st.estimates_rate
+        self.state_rate = st.state_rate
+        self.scene_period = float(st.scene_period)
+        self.scene_bytes_per_second = float(st.scene_bytes_per_second)
+        self.batch_period = float(st.batch_period)
+        self.chunk_bytes = st.chunk_bytes
         self.markers = list(markers or ())
         for mk in self.markers:
             if not isinstance(mk, (SiteMarkers, ReferencePointMarker, WrenchArrow)):
@@ -292,12 +327,9 @@ class McapRecorder:
                     f"unknown marker {mk!r}: use SiteMarkers, ReferencePointMarker or WrenchArrow"
                 )
         self.model_path = model_path
-        self.epoch_ns = int(epoch_ns)
-        self.geom_groups = tuple(geom_groups)
-        comp = {"zstd": "zstd", "lz4": "lz4", "none": ""}
-        if compression not in comp:
-            raise ConfigError(f"compression must be one of {sorted(comp)}, got {compression!r}")
-        self._compression = comp[compression]
+        self.epoch_ns = int(st.epoch_ns)
+        self.geom_groups = tuple(st.geom_groups)
+        self._compression = COMPRESSIONS[st.compression]
         self.reference_names = None if reference_names is None else [str(n) for n in reference_names]
         self.camera = camera
         self.multisampling = multisampling
