@@ -93,3 +93,16 @@ def wam_model() -> mujoco.MjModel:
     from iorac_mj import robots
 
     return robots.load("wam")
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One local Ray cluster of 2 workers for the whole test session: the benchmark's and
+    the sweeps' tests share it (``pool.cluster`` reuses a running cluster), so it starts
+    once; yields its address."""
+    from iorac_mj.bench import pool
+
+    with pool.cluster(workers=2):
+        import ray
+
+        yield ray.get_runtime_context().gcs_address

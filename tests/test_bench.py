@@ -15,7 +15,6 @@ import pytest
 from scipy import stats
 
 from iorac_mj import bench
-from iorac_mj.bench import pool
 from iorac_mj.bench.tasks import INTERACTION_METRICS, INTERACTION_SCORES, TASKS, run_job
 from iorac_mj.errors import ConfigError
 from iorac_mj.robots import arm4d
@@ -35,10 +34,9 @@ def readme_controller() -> str:
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    """A local Ray cluster of 2 workers for the module's benchmark runs."""
-    with pool.cluster(workers=2):
-        yield
+def cluster(ray_cluster):
+    """The session's local Ray cluster (tests/conftest.py) for the module's benchmark runs."""
+    return ray_cluster
 
 
 @pytest.fixture(scope="module")

@@ -33,16 +33,6 @@ DURATION = "0.4"  # [s] 201 samples per run
 SEEDS = "0-2"
 
 
-@pytest.fixture(scope="module")
-def ray_cluster():
-    """A local cluster of 2 workers, shared by the module's sweeps (they reuse it)."""
-    with pool.cluster(workers=2) as capacity:
-        import ray
-
-        yield ray.get_runtime_context().gcs_address
-    assert capacity == 2
-
-
 def exit_code(argv) -> int:
     """sweep.main's exit code (argparse exits with SystemExit on malformed options)."""
     try:
