@@ -21,11 +21,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -35,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.arm4d_experiment import run as run_arm4d_experiment  # noqa: E402
 from iorac_mj.control.adaptation import PseudoInertiaProjection  # noqa: E402
 from iorac_mj.robots import arm4d  # noqa: E402
 from iorac_mj.robots.arm4d import params as P  # noqa: E402
@@ -153,23 +151,6 @@ def breakdown(duration: float) -> None:
     )
 
 
-def child_cpu() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
-def run_experiment(args: list[str]) -> tuple[float, float]:
-    """(wall, CPU) seconds of one experiment command in a subprocess."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "experiments.arm4d_link34", "--no-progress", "--out", tmp, *args]
-        c0, w0 = child_cpu(), time.perf_counter()
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-        wall, cpu = time.perf_counter() - w0, child_cpu() - c0
-    if proc.returncode != 0:
-        raise SystemExit(proc.stderr)
-    return wall, cpu
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=600.0, help="simulated seconds of the loops [s]")
@@ -216,10 +197,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{cpu:6.2f} {cpu / bare[1]:7.2f} {cpu / study[1]:8.2f}{extra}"
         )
     if not args.no_experiment:
-        run_experiment([*BODY, "--duration", "0.1", "--no-mcap"])  # the kernels in numba's cache
+        run_arm4d_experiment([*BODY, "--duration", "0.1", "--no-mcap"])  # the kernels in numba's cache
         rows = {}
         for adaptation in ("study", "robust"):
-            rows[adaptation] = run_experiment(
+            rows[adaptation] = run_arm4d_experiment(
                 [*BODY, "--adaptation", adaptation, "--duration", f"{args.duration:g}", "--no-mcap"]
             )
         print(f"\nwhole experiment (subprocess, --no-mcap), {args.duration:g} s")

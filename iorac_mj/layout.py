@@ -286,28 +286,14 @@ def _diagnostic_plots(first: dict[str, Any]) -> dict[str, dict[str, Any]]:
     ctl = first.get("/control")
     if ctl is None or not len(ctl.diagnostics):
         return {}
-    groups: dict[str, list[tuple[int, str]]] = {}
-    for i, item in enumerate(ctl.diagnostics):
-        base = re.sub(r"\[\d+\]$", "", item.name)
-        groups.setdefault(base, []).append((i, item.name))
+    from iorac_mj.logs.schemas import diagnostic_plots
+
+    names = [item.name for item in ctl.diagnostics]
     plots = {}
-    used: set[str] = set()
-    for base in groups:
-        if base in used or base == "tracking_error" and len(ctl.tracking_error):
-            continue  # the tracking error has its own plot
-        members = [base]
-        if "_" in base and not base.startswith("true_"):
-            partner = "true_" + base.split("_", 1)[1]
-            if partner in groups:
-                members.append(partner)
-        elif base.startswith("true_") and any(g.endswith("_" + base[5:]) and g != base for g in groups):
-            continue  # plotted with its estimate
-        used.update(members)
-        series = [
-            _series(f"/control.diagnostics[{i}].value", label) for m in members for i, label in groups[m]
-        ]
+    for title, base, indices in diagnostic_plots(names, tracking_error_plotted=bool(len(ctl.tracking_error))):
+        series = [_series(f"/control.diagnostics[{i}].value", names[i]) for i in indices]
         safe = re.sub(r"[^A-Za-z0-9_]", "_", base)
-        plots[f"Plot!diag_{safe}"] = _plot(" and ".join(members), series)
+        plots[f"Plot!diag_{safe}"] = _plot(title, series)
     return plots
 
 

@@ -43,9 +43,12 @@ def _study(kind: str):
     return WamStudy()
 
 
-def run_case_log(name: str, folder: Path) -> tuple[Path, dict[str, np.ndarray], object]:
-    """Run one case; returns its log, its arrays and the plant's model."""
-    kind, options, case = RUNS[name]
+def run_logged_case(
+    kind: str, options: list[str], case: str | None, folder: Path, *, tf_rate: float | None = None
+) -> tuple[Path, object, object]:
+    """Run one case of study ``kind`` (its first when ``case`` is None) with ``options``
+    through the pipeline's own pieces; ``tf_rate`` [Hz] replaces the log's ``/tf`` rate.
+    Returns the log, the case's result and its MCAP recorder."""
     study = _study(kind)
     out = runtime.OutputDir(folder)
     config = study.configure(
@@ -54,8 +57,16 @@ def run_case_log(name: str, folder: Path) -> tuple[Path, dict[str, np.ndarray], 
     prepared = study.prepare(config, out, False)
     case = case or list(study.cases(config))[0]
     recorders = case_recorders(study, config, prepared, case, out, mcap=True, video=False)
+    if tf_rate is not None:
+        recorders[0].tf_rate = tf_rate
     result = study.run_case(config, prepared, case, recorders, False)
-    return recorders[0].path, result.arrays, recorders[0]
+    return recorders[0].path, result, recorders[0]
+
+
+def run_case_log(name: str, folder: Path) -> tuple[Path, dict[str, np.ndarray], object]:
+    """Run one case of :data:`RUNS`; returns its log, its arrays and its MCAP recorder."""
+    path, result, recorder = run_logged_case(*RUNS[name], folder)
+    return path, result.arrays, recorder
 
 
 @pytest.fixture(scope="session")

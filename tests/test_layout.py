@@ -162,3 +162,21 @@ def test_shipped_layout_is_the_arm4d_layout(study_logs):  # noqa: F811
     shipped = json.loads((FOXGLOVE_DIR / "iorac_layout.json").read_text())
     _check_layout(shipped, _messages(log))
     assert shipped == layout_for_log(log)
+
+
+def test_diagnostic_plots_pair_estimates_with_their_true_values():
+    """The viewers' grouping of /control's diagnostics (the Foxglove layout and the Rerun
+    blueprint share it): vector entries together, ``<kind>_<x>`` with ``true_<x>``, the
+    tracking error only where it has no plot of its own, a true value without its estimate
+    on its own."""
+    from iorac_mj.logs.schemas import diagnostic_plots
+
+    names = ["wki_q[0]", "wki_q[1]", "true_q[0]", "true_q[1]", "xi[0]", "tracking_error[0]", "true_c", "lyap"]
+    assert diagnostic_plots(names, tracking_error_plotted=True) == [
+        ("wki_q and true_q", "wki_q", [0, 1, 2, 3]),
+        ("xi", "xi", [4]),
+        ("true_c", "true_c", [6]),
+        ("lyap", "lyap", [7]),
+    ]
+    titles = [title for title, _, _ in diagnostic_plots(names, tracking_error_plotted=False)]
+    assert titles == ["wki_q and true_q", "xi", "tracking_error", "true_c", "lyap"]

@@ -12,17 +12,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from _study_logs import _study
+from _study_logs import run_logged_case
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from iorac_mj import runtime
 from iorac_mj.layout import layout_for_log
 from iorac_mj.logs import rerun_export
 from iorac_mj.logs.model_archive import ModelArchive, compile_archive
 from iorac_mj.replay import main as replay_main
 from iorac_mj.robots.tawe.wrist import split_wrist_rotation
-from iorac_mj.studies.base import case_recorders, study_parser
 
 rr = pytest.importorskip("rerun", reason='the rerun extra: pip install -e ".[rerun]"')
 
@@ -38,18 +36,7 @@ RUNS = {
 def _run(name: str, folder: Path) -> Path:
     """The study's own case recorders, with /tf at every sample (so that every control
     tick's joint state has a /tf sample of the same time)."""
-    kind, options, case = RUNS[name]
-    study = _study(kind)
-    out = runtime.OutputDir(folder)
-    config = study.configure(
-        study_parser(study).parse_args([*options, "--out", str(folder), "--no-progress"])
-    )
-    prepared = study.prepare(config, out, False)
-    case = case or list(study.cases(config))[0]
-    recorders = case_recorders(study, config, prepared, case, out, mcap=True, video=False)
-    recorders[0].tf_rate = 1e9  # rounded to every plant step
-    study.run_case(config, prepared, case, recorders, False)
-    return recorders[0].path
+    return run_logged_case(*RUNS[name], folder, tf_rate=1e9)[0]  # rounded to every plant step
 
 
 @pytest.fixture(scope="module")

@@ -462,7 +462,7 @@ def _bench(argv: Sequence[str] | None) -> int:
     if args.interaction_robust and not any(TASKS[t].takes_attachment for t in tasks):
         takers = ", ".join(n for n, t in TASKS.items() if t.takes_attachment)
         raise UserError(f"--interaction-robust sets the TAWE tasks' baselines ({takers}): none selected")
-    options = parse_options(args.option)
+    options = args.scenario_options = parse_options(args.option)  # parsed once, for every job
     if options:
         takers = [t for t in tasks if set(options) <= set(TASKS[t].option_names)]
         if not takers:
@@ -518,7 +518,7 @@ def _run_bench(
                     payload["attachment"] = dataclasses.asdict(attachment)
                 if task.takes_attachment and args.interaction_robust:
                     payload["interaction_robust"] = True
-                options = parse_options(args.option)
+                options = args.scenario_options
                 if options and set(options) <= set(task.option_names):
                     payload["options"] = options
                 jobs.append((_key(task_name, name, seed), payload))
@@ -556,7 +556,7 @@ def _run_bench(
         command,
         attachment,
         interaction_robust=args.interaction_robust,
-        options=parse_options(args.option),
+        options=args.scenario_options,
     )
     failed = {k: r for k, r in results.items() if r["status"] == "failed"}
     print((out / "leaderboard.md").read_text())

@@ -324,10 +324,12 @@ class Task:
     #: the scenario's configuration class (the options' types)
     config_class: Any = None
 
-    def with_options(self, options: Mapping[str, Any]) -> Task:
+    def with_options(self, options: Mapping[str, Any], *, check: bool = True) -> Task:
         """This task with the scenario options ``options`` (a copy): text values converted to
-        the configuration field's type (``true``/``false`` for a flag, numbers), checked by
-        building the scenario once; an option it does not take is one ConfigError."""
+        the configuration field's type (``true``/``false`` for a flag, numbers), and with
+        ``check`` the values validated by building the scenario once (a job's options were
+        checked by the command before it started); an option it does not take is one
+        ConfigError."""
         unknown = sorted(set(options) - set(self.option_names))
         if unknown:
             takes = ", ".join(self.option_names) or "none"
@@ -335,7 +337,8 @@ class Task:
         types = {f.name: str(f.type) for f in dataclasses.fields(self.config_class)} if options else {}
         task = copy.copy(self)
         task.options = {k: _option_value(k, v, types[k]) for k, v in options.items()}
-        task.scenario(0, quick=True)  # the scenario's own validation, one line
+        if check:
+            task.scenario(0, quick=True)  # the scenario's own validation, one line
         return task
 
     def scenario(self, seed: int, quick: bool) -> TaskScenario:
@@ -877,7 +880,7 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
     if job.get("interaction_robust"):
         task = task.with_interaction_robust(True)
     if job.get("options"):
-        task = task.with_options(job["options"])
+        task = task.with_options(job["options"], check=False)  # checked before the jobs started
     scenario = task.scenario(int(job["seed"]), bool(job["quick"]))
     name = job["controller"]
     if job["baseline"]:

@@ -79,6 +79,7 @@ from iorac_mj.logs.schemas import (
     TOPIC_MARKERS,
     TOPIC_REFERENCE,
     TOPIC_SCENE,
+    diagnostic_plots,
 )
 
 __all__ = ["RERUN_EXTRA_HINT", "RunSeries", "export_rerun", "import_rerun", "read_run_series", "safe_name"]
@@ -485,24 +486,12 @@ def blueprint_for(rr: Any, series: RunSeries, body_positions: np.ndarray | None 
             if any(series.estimates[n][1] is not None for n in part):
                 title += " and true values"
             estimates.append(plot(title, [f"/estimates/{safe_name(n)}/**" for n in part]))
-    diagnostics = []
-    groups: dict[str, list[str]] = {}
-    for label in series.diagnostics:
-        groups.setdefault(re.sub(r"\[\d+\]$", "", label), []).append(label)
-    used: set[str] = set()
-    for base in groups:
-        if base in used or (base == "tracking_error" and (TOPIC_CONTROL, "tracking_error") in series.fields):
-            continue
-        members = [base]
-        if "_" in base and not base.startswith("true_"):
-            partner = "true_" + base.split("_", 1)[1]
-            if partner in groups:
-                members.append(partner)
-        elif base.startswith("true_") and any(g.endswith("_" + base[5:]) and g != base for g in groups):
-            continue  # plotted with its estimate
-        used.update(members)
-        paths = [f"/control/diagnostics/{safe_name(label)}" for m in members for label in groups[m]]
-        diagnostics.append(plot(" and ".join(members), paths))
+    labels = list(series.diagnostics)
+    separate_error = (TOPIC_CONTROL, "tracking_error") in series.fields
+    diagnostics = [
+        plot(title, [f"/control/diagnostics/{safe_name(labels[i])}" for i in indices])
+        for title, _, indices in diagnostic_plots(labels, tracking_error_plotted=separate_error)
+    ]
     interaction = []
     for topic, (_, _, frame) in series.wrenches.items():
         for quantity, unit in (("force", "N"), ("moment", "N m")):

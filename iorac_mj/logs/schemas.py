@@ -5,6 +5,9 @@ The topics and their rates are listed in :mod:`iorac_mj.logs.recorder`."""
 
 from __future__ import annotations
 
+import re
+from collections.abc import Sequence
+
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
 
@@ -121,3 +124,29 @@ ParameterEstimate = CUSTOM_MESSAGES["ParameterEstimate"]
 NamedValue = CUSTOM_MESSAGES["NamedValue"]
 Wrench = CUSTOM_MESSAGES["Wrench"]
 CustomTimestamp = ControlState.DESCRIPTOR.fields_by_name["timestamp"].message_type._concrete_class
+
+
+def diagnostic_plots(names: Sequence[str], tracking_error_plotted: bool) -> list[tuple[str, str, list[int]]]:
+    """How the viewers (the Foxglove layout, the Rerun blueprint) plot ``/control``'s
+    diagnostics of ``names``: one plot per base name (entries ``x[0]``, ``x[1]``, ... of a
+    vector together), an estimate ``<kind>_<x>`` with its true value ``true_<x>`` in one plot,
+    ``tracking_error`` left out when it has its own plot. Returns ``(title, base name,
+    indices into names)`` per plot, in the names' order."""
+    groups: dict[str, list[int]] = {}
+    for i, name in enumerate(names):
+        groups.setdefault(re.sub(r"\[\d+\]$", "", name), []).append(i)
+    plots = []
+    used: set[str] = set()
+    for base in groups:
+        if base in used or (base == "tracking_error" and tracking_error_plotted):
+            continue  # the tracking error has its own plot
+        members = [base]
+        if "_" in base and not base.startswith("true_"):
+            partner = "true_" + base.split("_", 1)[1]
+            if partner in groups:
+                members.append(partner)
+        elif base.startswith("true_") and any(g.endswith("_" + base[5:]) and g != base for g in groups):
+            continue  # plotted with its estimate
+        used.update(members)
+        plots.append((" and ".join(members), base, [i for m in members for i in groups[m]]))
+    return plots
